@@ -1,0 +1,1 @@
+"""Low-level control: references (heading, speed, altitude, velocity, position) to thruster commands."""
