@@ -1,0 +1,293 @@
+"""Zenoh session configurations for the swarm bus: one router per host, every process a client of it.
+
+The embedded default (one host) is a Python session in ROUTER mode listening on a loopback TCP
+endpoint, hosted by the launcher; every airship process and the ground station open a CLIENT
+session connected to it. Multicast scouting is always off: its default interface choice is the
+host NIC, not loopback, and peers behind a router do not see each other's data without gossip
+(notes/zenoh.md, sections 2.2 and 2.3). Across hosts, each host's router also connects to the
+other hosts' routers, optionally authenticated with user/password (notes/zenoh.md, section 6).
+
+Nothing in here fork()s: processes that use these sessions must be started with subprocess or
+multiprocessing "spawn" (a forked child of a process that used zenoh hangs, notes/zenoh.md P1).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import json
+import re
+import socket
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import zenoh
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+DEFAULT_ROUTER_ENDPOINT = "tcp/127.0.0.1:7447"
+DEFAULT_LEASE_MS = 2000
+DEFAULT_CONNECT_TIMEOUT_MS = 10_000
+
+_ENDPOINT_RE = re.compile(r"^(tcp|tls|udp|quic|ws)/(\[[0-9A-Fa-f:]+\]|[A-Za-z0-9_.\-]+):(\d{1,5})$")
+
+
+def _check_endpoint(endpoint: str) -> str:
+    """Validate a Zenoh locator such as ``tcp/127.0.0.1:7447``; returns it unchanged."""
+    m = _ENDPOINT_RE.match(endpoint)
+    if m is None:
+        raise ValueError(
+            f"bad Zenoh endpoint {endpoint!r}: expected '<proto>/<host>:<port>', "
+            "proto one of tcp, tls, udp, quic, ws (e.g. 'tcp/127.0.0.1:7447')"
+        )
+    if not 0 <= int(m.group(3)) <= 65535:
+        raise ValueError(f"bad Zenoh endpoint {endpoint!r}: port out of range")
+    return endpoint
+
+
+class UserPassword(BaseModel):
+    """Zenoh user/password authentication (``transport.auth.usrpwd``) of this process's session."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    user: str = Field(min_length=1)
+    password: str = Field(min_length=1)
+
+
+class BusConfig(BaseModel):
+    """Where the swarm bus runs: this host's router endpoints, other hosts' routers, auth, lease.
+
+    YAML/JSON example (multi-host, authenticated)::
+
+        listen: ["tcp/0.0.0.0:7447"]
+        routers: ["tcp/10.0.0.2:7447"]
+        lease_ms: 2000
+        auth: {user: host1, password: secret}
+        credentials_file: /etc/airswarm/zenoh-users.txt   # lines 'user:password', router side
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    listen: list[str] = Field(default_factory=lambda: [DEFAULT_ROUTER_ENDPOINT], min_length=1)
+    """Endpoints this host's router listens on."""
+    routers: list[str] = Field(default_factory=list)
+    """Other hosts' router endpoints this router connects to (router to router)."""
+    connect: list[str] | None = None
+    """Endpoints clients on this host connect to; default: ``listen`` with 0.0.0.0/[::] -> loopback."""
+    lease_ms: int = Field(default=DEFAULT_LEASE_MS, ge=200, le=60_000)
+    """Link lease (ms): a hung (not crashed) process is declared gone after this long."""
+    connect_timeout_ms: int = Field(default=DEFAULT_CONNECT_TIMEOUT_MS, ge=-1)
+    """How long a client waits for its router at open (ms); -1 waits forever."""
+    auth: UserPassword | None = None
+    """Credentials this host's sessions present (router to router and client to router)."""
+    credentials_file: Path | None = None
+    """Router side: file of 'user:password' lines it accepts. Requires ``auth``."""
+
+    @field_validator("listen", "routers", "connect")
+    @classmethod
+    def _endpoints_valid(cls, v: list[str] | None) -> list[str] | None:
+        if v is not None:
+            for e in v:
+                _check_endpoint(e)
+        return v
+
+    @model_validator(mode="after")
+    def _auth_consistent(self) -> BusConfig:
+        if self.credentials_file is not None and self.auth is None:
+            raise ValueError("credentials_file needs auth (the router's own user/password) as well")
+        return self
+
+    def client_endpoints(self) -> list[str]:
+        """Endpoints a client on this host connects to."""
+        if self.connect is not None:
+            return list(self.connect)
+        return [_loopback_of(e) for e in self.listen]
+
+    def router_zenoh_config(self) -> zenoh.Config:
+        """The zenoh.Config of this host's router."""
+        return router_config(
+            self.listen,
+            connect_routers=self.routers,
+            lease_ms=self.lease_ms,
+            auth=self.auth,
+            credentials_file=self.credentials_file,
+        )
+
+    def client_zenoh_config(self) -> zenoh.Config:
+        """The zenoh.Config of a client (airship process, ground station) on this host."""
+        return client_config(
+            self.client_endpoints(),
+            lease_ms=self.lease_ms,
+            connect_timeout_ms=self.connect_timeout_ms,
+            auth=self.auth,
+        )
+
+
+def _loopback_of(endpoint: str) -> str:
+    proto, rest = endpoint.split("/", 1)
+    host, port = rest.rsplit(":", 1)
+    if host in ("0.0.0.0", "[::]"):
+        host = "127.0.0.1"
+    return f"{proto}/{host}:{port}"
+
+
+def _as_list(endpoints: str | Sequence[str]) -> list[str]:
+    eps = [endpoints] if isinstance(endpoints, str) else list(endpoints)
+    for e in eps:
+        _check_endpoint(e)
+    return eps
+
+
+def _common(lease_ms: int, auth: UserPassword | None) -> dict[str, Any]:
+    conf: dict[str, Any] = {
+        # Off in every config: default multicast picks the host NIC (notes/zenoh.md P6).
+        "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": True}},
+        "transport": {"link": {"tx": {"lease": int(lease_ms), "keep_alive": 4}}},
+    }
+    if auth is not None:
+        conf["transport"]["auth"] = {"usrpwd": {"user": auth.user, "password": auth.password}}
+    return conf
+
+
+def router_config(
+    listen_endpoint: str | Sequence[str] = DEFAULT_ROUTER_ENDPOINT,
+    *,
+    connect_routers: Sequence[str] = (),
+    lease_ms: int = DEFAULT_LEASE_MS,
+    auth: UserPassword | None = None,
+    credentials_file: str | Path | None = None,
+) -> zenoh.Config:
+    """Config of a Python router session listening on ``listen_endpoint`` (one or several).
+
+    ``connect_routers`` are other hosts' routers (multi-host); ``auth`` is this router's own
+    credentials when it connects to them; ``credentials_file`` ('user:password' lines) makes it
+    refuse sessions that do not present one of those credentials.
+    """
+    conf = _common(lease_ms, auth)
+    conf["mode"] = "router"
+    # Without multicast there is nobody to wait for at open; the default delay costs 0.5 s.
+    conf["scouting"]["delay"] = 0
+    conf["listen"] = {"endpoints": _as_list(listen_endpoint)}
+    routers = _as_list(connect_routers) if connect_routers else []
+    if routers:
+        conf["connect"] = {
+            "endpoints": routers,
+            # Keep retrying other hosts' routers in the background; do not block open().
+            "timeout_ms": {"router": 0, "peer": 0, "client": 0},
+            "exit_on_failure": {"router": False, "peer": False, "client": True},
+            "retry": {"period_init_ms": 200, "period_max_ms": 2000, "period_increase_factor": 2},
+        }
+    if credentials_file is not None:
+        if auth is None:
+            raise ValueError("credentials_file needs auth (the router's own user/password)")
+        path = Path(credentials_file)
+        if not path.is_file():
+            raise ValueError(f"credentials_file {str(path)!r} does not exist")
+        conf["transport"]["auth"]["usrpwd"]["dictionary_file"] = str(path)
+    return zenoh.Config.from_json5(json.dumps(conf))
+
+
+def client_config(
+    connect_endpoints: str | Sequence[str],
+    *,
+    lease_ms: int = DEFAULT_LEASE_MS,
+    connect_timeout_ms: int = DEFAULT_CONNECT_TIMEOUT_MS,
+    auth: UserPassword | None = None,
+) -> zenoh.Config:
+    """Config of a client session connected to the router(s) at ``connect_endpoints``.
+
+    The client waits up to ``connect_timeout_ms`` (-1: forever) for a router at open, then raises
+    zenoh.ZError; after a router restart it reconnects within about 0.3 s (fast retry,
+    notes/zenoh.md 2.4) and re-declares its subscriptions by itself.
+    """
+    eps = _as_list(connect_endpoints)
+    if not eps:
+        raise ValueError("client_config needs at least one router endpoint")
+    conf = _common(lease_ms, auth)
+    conf["mode"] = "client"
+    conf["connect"] = {
+        "endpoints": eps,
+        "timeout_ms": int(connect_timeout_ms),
+        "retry": {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 2},
+    }
+    # A client never needs to listen.
+    conf["listen"] = {"endpoints": []}
+    return zenoh.Config.from_json5(json.dumps(conf))
+
+
+@contextlib.contextmanager
+def open_router(
+    config: BusConfig | zenoh.Config | str | None = None,
+    *,
+    store: bool = True,
+) -> Iterator[zenoh.Session]:
+    """Open this host's router session for the duration of a ``with`` block.
+
+    ``config``: a BusConfig, a ready zenoh.Config, a listen endpoint string, or None for
+    ``tcp/127.0.0.1:7447``. With ``store`` the router also keeps the newest formation set and
+    active formation of every swarm and answers late joiners' queries for them (see bus.py), so
+    a ground station that uploaded and exited still serves airships that start later.
+    Run it in the launcher's own process (or a thread of it); it is closed on exit of the block.
+    """
+    if config is None:
+        zconf = router_config(DEFAULT_ROUTER_ENDPOINT)
+    elif isinstance(config, str):
+        zconf = router_config(config)
+    elif isinstance(config, BusConfig):
+        zconf = config.router_zenoh_config()
+    else:
+        zconf = config
+    session = zenoh.open(zconf)
+    state_store = None
+    try:
+        if store:
+            from airship_common.bus import StateStore
+
+            state_store = StateStore(session)
+        yield session
+    finally:
+        if state_store is not None:
+            state_store.close()
+        session.close()
+
+
+@contextlib.contextmanager
+def open_client(config: BusConfig | zenoh.Config | str | Sequence[str]) -> Iterator[zenoh.Session]:
+    """Open a client session (BusConfig, zenoh.Config or router endpoint(s)); closed on exit.
+
+    Always close sessions: an interpreter exiting with a Python-callback subscriber still
+    declared hangs forever (notes/zenoh.md P2).
+    """
+    if isinstance(config, BusConfig):
+        zconf = config.client_zenoh_config()
+    elif isinstance(config, zenoh.Config):
+        zconf = config
+    else:
+        zconf = client_config(config)
+    session = zenoh.open(zconf)
+    try:
+        yield session
+    finally:
+        session.close()
+
+
+def free_tcp_port(lo: int = 25000, hi: int = 25999, host: str = "127.0.0.1") -> int:
+    """A TCP port in [lo, hi] that nothing listens on right now (bind test; racy by nature).
+
+    Zenoh cannot report the port it picked for ``:0`` (notes/zenoh.md P7), so callers pick one
+    here and retry on "Address already in use".
+    """
+    import random
+
+    ports = list(range(lo, hi + 1))
+    random.shuffle(ports)
+    for port in ports:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            try:
+                s.bind((host, port))
+            except OSError as exc:
+                if exc.errno in (errno.EADDRINUSE, errno.EACCES):
+                    continue
+                raise
+            return port
+    raise RuntimeError(f"no free TCP port in {lo}-{hi} on {host}")
