@@ -1,0 +1,151 @@
+"""One simulated airship: 6-DOF physics, its environment and its low-level control, in fixed steps.
+
+Order within `step(reference)` (sim time t -> t + dt):
+1. sample the wind at the current position and the body disturbance (held over the step);
+2. the low-level controller turns the reference into thruster commands (held over the step);
+3. one RK4 step of the compiled equations of motion (physics/dynamics.py);
+4. t += dt, and a read-only VehicleState is published.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Optional, Protocol, Sequence
+
+import numpy as np
+
+from airship_sitl.control.lowlevel import LowLevelController, Measured
+from airship_sitl.control.references import Idle, Reference
+from airship_sitl.physics import dynamics as dyn
+from airship_sitl.physics.gnc import Rquat, euler2q, q2euler
+from airship_sitl.physics.params import AirshipModel, load_airship_model
+from airship_sitl.vehicle_api import ActuatorState, AirshipLimits, VehicleState
+
+
+class WindField(Protocol):
+    def wind_ned(self, p_ned_m: np.ndarray, t_s: float) -> np.ndarray: ...
+
+
+class BodyDisturbance(Protocol):
+    def tau_body(self, t_s: float, R_ned_body: np.ndarray, v_body_rel_mps: np.ndarray) -> np.ndarray: ...
+
+
+_ZERO3 = np.zeros(3)
+_ZERO6 = np.zeros(6)
+_ZERO3.setflags(write=False)
+_ZERO6.setflags(write=False)
+
+
+def _ro(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+class Airship:
+    """Implements airship_sitl.vehicle_api.SimulatedAirship."""
+
+    def __init__(self, model: AirshipModel, *, p0_ned_m: Sequence[float] = (0.0, 0.0, -10.0),
+                 yaw0_rad: float = 0.0, dt_s: float = 0.02, wind: Optional[WindField] = None,
+                 disturbance: Optional[BodyDisturbance] = None, t0_s: float = 0.0) -> None:
+        if not (0.0 < dt_s <= 0.1):
+            raise ValueError(f"physics step dt_s must be in (0, 0.1] s, got {dt_s}")
+        self.model = model
+        self.dt_s = float(dt_s)
+        self.wind = wind
+        self.disturbance = disturbance
+        self.controller = LowLevelController(model)
+        lim = model.cfg.control.limits
+        self.limits = AirshipLimits(
+            u_max_mps=lim.u_max_mps, u_min_mps=lim.u_min_mps, climb_max_mps=lim.climb_max_mps,
+            yaw_rate_max_radps=math.radians(lim.yaw_rate_max_deg_s),
+            T_side_max_n=model.cfg.thrusters.side.T_max_n,
+            T_stern_max_n=model.cfg.thrusters.stern.T_max_n)
+        self._args = (model.P, model.M_RB, model.M_A, model.Minv, model.D_L, model.strip_x_m,
+                      model.strip_Ddx_m2)
+        self.t_s = float(t0_s)
+        self.x = np.zeros(dyn.NX)
+        self._saturated = False
+        self._a_ned = np.zeros(3)
+        self.reset(np.asarray(p0_ned_m, dtype=float), yaw0_rad)
+
+    @classmethod
+    def from_model_file(cls, path: str | Path, **kwargs) -> "Airship":
+        """Build from a model file in configs/airships/ (see Airship.__init__ for kwargs)."""
+        return cls(load_airship_model(path), **kwargs)
+
+    def reset(self, p_ned_m: np.ndarray, yaw_rad: float) -> None:
+        """At rest at p_ned_m (m), heading yaw_rad, level, actuators off."""
+        self.x[:] = 0.0
+        self.x[dyn.IX_P:dyn.IX_P + 3] = p_ned_m
+        self.x[dyn.IX_Q:dyn.IX_Q + 4] = euler2q(0.0, 0.0, float(yaw_rad))
+        self._a_ned = np.zeros(3)
+        self.controller.reset()
+        self._wind_now = self._wind_at(self.x[0:3], self.t_s)
+        self._state = self._make_state()
+
+    def _wind_at(self, p: np.ndarray, t: float) -> np.ndarray:
+        if self.wind is None:
+            return _ZERO3
+        return np.asarray(self.wind.wind_ned(p, t), dtype=float)
+
+    @property
+    def state(self) -> VehicleState:
+        return self._state
+
+    def measured(self) -> Measured:
+        """Controller inputs from the truth state (perfect estimation)."""
+        st = self._state
+        R = Rquat(self.x[dyn.IX_Q:dyn.IX_Q + 4])
+        v_rel_body = R.T @ (st.v_ned_mps - st.wind_ned_mps)
+        return Measured(
+            psi_rad=float(st.rpy_rad[2]), theta_rad=float(st.rpy_rad[1]), phi_rad=float(st.rpy_rad[0]),
+            r_radps=float(st.omega_body_radps[2]), u_mps=float(st.v_body_mps[0]),
+            u_r_mps=float(v_rel_body[0]), w_r_mps=float(v_rel_body[2]), h_up_m=st.h_up_m,
+            h_dot_mps=float(-st.v_ned_mps[2]), p_n_m=float(st.p_ned_m[0]), p_e_m=float(st.p_ned_m[1]),
+            v_n_mps=float(st.v_ned_mps[0]), v_e_mps=float(st.v_ned_mps[1]),
+            mu_rad=float(self.x[dyn.IX_ACT + 2]),
+            tau_passive=tuple(dyn.tau_passive(self.x, st.wind_ned_mps, self.model.P, self.model.M_RB,
+                                              self.model.M_A, self.model.D_L, self.model.strip_x_m,
+                                              self.model.strip_Ddx_m2).tolist()))
+
+    def step(self, reference: Reference = Idle()) -> VehicleState:
+        """Advance one dt_s under `reference` (closed loop)."""
+        alloc = self.controller.update(reference, self.measured(), self.dt_s)
+        self._saturated = alloc.saturated
+        return self.step_open_loop(np.asarray(alloc.u_cmd, dtype=float))
+
+    def step_open_loop(self, u_cmd: np.ndarray) -> VehicleState:
+        """Advance one dt_s holding raw thruster commands [T_port N, T_stbd N, mu rad, T_stern N]."""
+        vw = self._wind_now
+        if self.disturbance is not None:
+            R = Rquat(self.x[dyn.IX_Q:dyn.IX_Q + 4])
+            v_rel = R.T @ (self._state.v_ned_mps - vw)
+            tau_d = np.asarray(self.disturbance.tau_body(self.t_s, R, v_rel), dtype=float)
+        else:
+            tau_d = _ZERO6
+        v_before = self._state.v_ned_mps
+        self.x = dyn.rk4_step(self.x, u_cmd, vw, tau_d, self.dt_s, *self._args)
+        self.t_s += self.dt_s
+        self._wind_now = self._wind_at(self.x[0:3], self.t_s)
+        state = self._make_state()
+        self._a_ned = (state.v_ned_mps - v_before) / self.dt_s
+        self._state = state = self._make_state()
+        return state
+
+    def _make_state(self) -> VehicleState:
+        x = self.x
+        q = x[dyn.IX_Q:dyn.IX_Q + 4]
+        R = Rquat(q)
+        v_body = x[dyn.IX_NU:dyn.IX_NU + 3]
+        v_ned = R @ v_body
+        wind = self._wind_now
+        act = x[dyn.IX_ACT:dyn.IX_ACT + 4]
+        return VehicleState(
+            t_s=self.t_s, p_ned_m=_ro(x[0:3]), v_ned_mps=_ro(v_ned), a_ned_mps2=_ro(self._a_ned),
+            q_ned_body=_ro(q), rpy_rad=_ro(q2euler(q)), v_body_mps=_ro(v_body),
+            omega_body_radps=_ro(x[dyn.IX_NU + 3:dyn.IX_NU + 6]), wind_ned_mps=_ro(wind),
+            airspeed_mps=float(np.linalg.norm(v_ned - wind)),
+            actuators=ActuatorState(float(act[0]), float(act[1]), float(act[2]), float(act[3]),
+                                    self._saturated))
