@@ -154,13 +154,14 @@ def coriolis_A(MA: np.ndarray, nu_r: np.ndarray, munk: bool) -> np.ndarray:
 
 
 @njit(**_JIT)
-def xdot(x: np.ndarray, u_cmd: np.ndarray, vw_ned: np.ndarray, tau_dist: np.ndarray,
-         P: np.ndarray, MRB: np.ndarray, MA: np.ndarray, Minv: np.ndarray, DL: np.ndarray,
-         strip_x: np.ndarray, strip_Ddx: np.ndarray) -> np.ndarray:
-    """Time derivative of the full state x (see module docstring) for held inputs."""
+def tau_passive(x: np.ndarray, vw_ned: np.ndarray, P: np.ndarray, MRB: np.ndarray,
+                MA: np.ndarray, DL: np.ndarray, strip_x: np.ndarray,
+                strip_Ddx: np.ndarray) -> np.ndarray:
+    """Every modelled generalised force except the thrusters' (N, N m), body frame:
+    -D(nu_r) nu_r - C_RB(nu) nu - C_A(nu_r) nu_r - g(eta). Used by the low-level controller's
+    partial feedback linearisation of the actuated directions (surge, heave, yaw)."""
     q = x[IX_Q:IX_Q + 4]
     nu = x[IX_NU:IX_NU + 6]
-    act = x[IX_ACT:IX_ACT + 4]
     R = Rquat(q)
     nu_r = nu.copy()
     for i in range(3):
@@ -169,11 +170,23 @@ def xdot(x: np.ndarray, u_cmd: np.ndarray, vw_ned: np.ndarray, tau_dist: np.ndar
     r_g[0] = P[P_XG]
     r_g[1] = P[P_YG]
     r_g[2] = P[P_ZG]
-    r_b = np.zeros(3)
-    rhs = tau_thrusters(act, P) + tau_dist + tau_aero(nu_r, P, DL, strip_x, strip_Ddx)
-    rhs -= coriolis(MRB, nu)
-    rhs -= coriolis_A(MA, nu_r, P[P_MUNK] > 0.5)
-    rhs -= gvect(P[P_W], P[P_B], R, r_g, r_b)
+    tau = tau_aero(nu_r, P, DL, strip_x, strip_Ddx)
+    tau -= coriolis(MRB, nu)
+    tau -= coriolis_A(MA, nu_r, P[P_MUNK] > 0.5)
+    tau -= gvect(P[P_W], P[P_B], R, r_g, np.zeros(3))
+    return tau
+
+
+@njit(**_JIT)
+def xdot(x: np.ndarray, u_cmd: np.ndarray, vw_ned: np.ndarray, tau_dist: np.ndarray,
+         P: np.ndarray, MRB: np.ndarray, MA: np.ndarray, Minv: np.ndarray, DL: np.ndarray,
+         strip_x: np.ndarray, strip_Ddx: np.ndarray) -> np.ndarray:
+    """Time derivative of the full state x (see module docstring) for held inputs."""
+    q = x[IX_Q:IX_Q + 4]
+    nu = x[IX_NU:IX_NU + 6]
+    act = x[IX_ACT:IX_ACT + 4]
+    R = Rquat(q)
+    rhs = tau_thrusters(act, P) + tau_dist + tau_passive(x, vw_ned, P, MRB, MA, DL, strip_x, strip_Ddx)
     dx = np.empty(NX)
     for i in range(3):
         dx[IX_P + i] = R[i, 0] * nu[0] + R[i, 1] * nu[1] + R[i, 2] * nu[2]
@@ -210,8 +223,8 @@ def rk4_step(x: np.ndarray, u_cmd: np.ndarray, vw_ned: np.ndarray, tau_dist: np.
 
 @njit(**_JIT)
 def energy(x: np.ndarray, P: np.ndarray, M: np.ndarray) -> float:
-    """Mechanical energy (J): 1/2 nu^T M nu - W h_CG + B h_CB... written with z down:
-    E = 1/2 nu^T M nu - W z_CG + B z_CB, where z_CG = z + (R r_g)_z and z_CB = z."""
+    """Mechanical energy (J), E = 1/2 nu^T M nu - W z_CG + B z_CB with z positive down,
+    z_CG = z + (R r_g)_z and z_CB = z (body origin at the CB). Conserved when D = 0 and tau = 0."""
     nu = x[IX_NU:IX_NU + 6]
     R = Rquat(x[IX_Q:IX_Q + 4])
     kin = 0.0
@@ -222,26 +235,3 @@ def energy(x: np.ndarray, P: np.ndarray, M: np.ndarray) -> float:
     z_cg = z + R[2, 0] * P[P_XG] + R[2, 1] * P[P_YG] + R[2, 2] * P[P_ZG]
     return kin - P[P_W] * z_cg + P[P_B] * z
 
-
-@njit(**_JIT)
-def tau_passive(x: np.ndarray, vw_ned: np.ndarray, P: np.ndarray, MRB: np.ndarray,
-                MA: np.ndarray, DL: np.ndarray, strip_x: np.ndarray,
-                strip_Ddx: np.ndarray) -> np.ndarray:
-    """Every modelled generalised force except the thrusters' (N, N m), body frame:
-    -D(nu_r) nu_r - C_RB(nu) nu - C_A(nu_r) nu_r - g(eta). Used by the low-level controller's
-    partial feedback linearisation of the actuated directions (surge, heave, yaw)."""
-    q = x[IX_Q:IX_Q + 4]
-    nu = x[IX_NU:IX_NU + 6]
-    R = Rquat(q)
-    nu_r = nu.copy()
-    for i in range(3):
-        nu_r[i] -= R[0, i] * vw_ned[0] + R[1, i] * vw_ned[1] + R[2, i] * vw_ned[2]
-    r_g = np.empty(3)
-    r_g[0] = P[P_XG]
-    r_g[1] = P[P_YG]
-    r_g[2] = P[P_ZG]
-    tau = tau_aero(nu_r, P, DL, strip_x, strip_Ddx)
-    tau -= coriolis(MRB, nu)
-    tau -= coriolis_A(MA, nu_r, P[P_MUNK] > 0.5)
-    tau -= gvect(P[P_W], P[P_B], R, r_g, np.zeros(3))
-    return tau

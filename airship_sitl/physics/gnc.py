@@ -138,11 +138,8 @@ def q2euler(q: np.ndarray) -> np.ndarray:
 
 
 @njit(**_JIT)
-def m2c(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    """C = m2c(M, nu): Coriolis-centripetal matrix of a 6x6 mass matrix, built skew-symmetric
-    (Fossen eq. 3.46 for M_RB, eq. 6.43 for M_A), so nu^T C(nu) nu = 0 for every nu.
-
-    The paper's eq. (11) prints C_RB with a sign error at (1,6); it is not used."""
+def _momenta(M: np.ndarray, nu: np.ndarray):
+    """[a; b] = sym(M) nu: linear and angular momentum parts used by m2c."""
     Ms = 0.5 * (M + M.T)
     a = np.zeros(3)
     b = np.zeros(3)
@@ -150,6 +147,16 @@ def m2c(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
         for j in range(3):
             a[i] += Ms[i, j] * nu[j] + Ms[i, j + 3] * nu[j + 3]
             b[i] += Ms[i + 3, j] * nu[j] + Ms[i + 3, j + 3] * nu[j + 3]
+    return a, b
+
+
+@njit(**_JIT)
+def m2c(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """C = m2c(M, nu): Coriolis-centripetal matrix of a 6x6 mass matrix, built skew-symmetric
+    (Fossen eq. 3.46 for M_RB, eq. 6.43 for M_A), so nu^T C(nu) nu = 0 for every nu.
+
+    The paper's eq. (11) prints C_RB with a sign error at (1,6); it is not used."""
+    a, b = _momenta(M, nu)
     Sa = Smtrx(a)
     Sb = Smtrx(b)
     C = np.zeros((6, 6))
@@ -164,13 +171,7 @@ def m2c(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
 @njit(**_JIT)
 def coriolis(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
     """C(nu) nu for C = m2c(M, nu), without forming the matrix: [-a x omega; -a x v - b x omega]."""
-    Ms = 0.5 * (M + M.T)
-    a = np.zeros(3)
-    b = np.zeros(3)
-    for i in range(3):
-        for j in range(3):
-            a[i] += Ms[i, j] * nu[j] + Ms[i, j + 3] * nu[j + 3]
-            b[i] += Ms[i + 3, j] * nu[j] + Ms[i + 3, j + 3] * nu[j + 3]
+    a, b = _momenta(M, nu)
     v = nu[0:3]
     w = nu[3:6]
     out = np.empty(6)
