@@ -1,0 +1,223 @@
+"""Heading-direction dynamics d psi / dt = f(psi): lead (target + obstacles + noise) and followers
+(column, oblique, line + obstacles).
+
+All angles in radians, NED, clockwise from north; rates in rad/s; distances in m. Functions are
+pure: the noise sample is an argument.
+
+Lead (paper Sec. 3 defers to ref. [12]; forms from Bicho, Mallet & Schoener, IECON'98, note 2.1):
+
+    d psi/dt = f_tar(psi) + sum_i f_obs,i(psi) + f_stoch
+
+Followers (note 3.1, additive integration as in IECON eq. 7):
+
+    d psi_i/dt = f_form(psi_i) + sum_k f_obs,k(psi_i) + f_stoch,   f_form in {f_col, f_oblique}
+
+Obstacle avoidance dominates formation keeping because the repellers are stronger
+(lambda_obs >> lambda_form, checked in autopilot.dynamics.timescales).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from typing import NamedTuple
+
+_TWO_PI = 2.0 * math.pi
+_INV_SQRT_E = math.exp(-0.5)
+
+
+def wrap(angle_rad: float) -> float:
+    """Angle mapped to (-pi, pi] (rad). Every angle difference in a forcelet is wrapped (note 1):
+    the printed forms omit it, which breaks the formation terms across +-pi."""
+    a = math.fmod(angle_rad + math.pi, _TWO_PI)
+    if a <= 0.0:
+        a += _TWO_PI
+    return a - math.pi
+
+
+def bearing(p_from_ned_m: tuple[float, ...], p_to_ned_m: tuple[float, ...]) -> float:
+    """World-frame direction (rad, NED, clockwise from north) from one point to another: psi_tar
+    (IECON eq. 5 with atan2) or gamma_i, the direction at which follower i sees its leader (Fig. 5)."""
+    return math.atan2(p_to_ned_m[1] - p_from_ned_m[1], p_to_ned_m[0] - p_from_ned_m[0])
+
+
+def horizontal_distance(p_a_ned_m: tuple[float, ...], p_b_ned_m: tuple[float, ...]) -> float:
+    """Horizontal distance (m) between two NED points: l_i between follower and leader."""
+    return math.hypot(p_b_ned_m[0] - p_a_ned_m[0], p_b_ned_m[1] - p_a_ned_m[1])
+
+
+# ---------------------------------------------------------------------------------------------
+# Lead airship: target acquisition, obstacle repellers, noise
+# ---------------------------------------------------------------------------------------------
+
+def f_tar(psi: float, psi_tar: float, lambda_tar: float) -> float:
+    """Target-acquisition attractor (IECON'98 eq. 6; note 2.1): -lambda_tar * sin(psi - psi_tar)
+    (rad/s). Attractor at psi_tar with slope -lambda_tar, repeller at psi_tar + pi; range 360 deg."""
+    return -lambda_tar * math.sin(psi - psi_tar)
+
+
+def obstacle_strength(d_m: float, beta1: float, beta2_m: float, d_max_m: float) -> float:
+    """Repeller strength lambda_i (1/s) for an obstacle at clearance d_m (IECON'98 eq. 2; cut-off
+    "TOO_FAR" from the course code, note 2.1): beta1 * exp(-d / beta2), 0 beyond d_max_m.
+    beta1 = lambda_obs,max is the strength at contact."""
+    if d_m > d_max_m:
+        return 0.0
+    return beta1 * math.exp(-max(d_m, 0.0) / beta2_m)
+
+
+def obstacle_sector_width(d_centre_m: float, r_obstacle_m: float) -> float:
+    """Angular width Delta theta (rad) of a round obstacle of radius r_obstacle_m whose centre is
+    d_centre_m away: 2 asin(min(1, R_o / d_c)) (airship adaptation of IECON's sensor sector, note
+    2.1). Pi when the airship is inside the obstacle's radius."""
+    if d_centre_m <= r_obstacle_m:
+        return math.pi
+    return 2.0 * math.asin(r_obstacle_m / d_centre_m)
+
+
+def obstacle_width(d_m: float, delta_theta: float, r_airship_m: float) -> float:
+    """Angular range sigma_i (rad) of a repeller (IECON'98 eq. 3): atan(tan(Delta theta / 2) +
+    R / (R + d)). The second term is the angle subtended by half the airship at clearance d_m,
+    a safety margin on each side; it makes sigma grow as the obstacle comes closer."""
+    half = min(0.5 * delta_theta, 0.5 * math.pi - 1e-9)
+    return math.atan(math.tan(half) + r_airship_m / (r_airship_m + max(d_m, 0.0)))
+
+
+def f_obs(psi: float, psi_obs: float, lambda_obs: float, sigma: float) -> float:
+    """One obstacle repeller (IECON'98 eq. 1; note 2.1), rad/s:
+    lambda_i * wrap(psi - psi_i) * exp(-wrap(psi - psi_i)^2 / (2 sigma_i^2)).
+    Repeller at psi_i with slope +lambda_i; its effect fades beyond about +-sigma_i."""
+    x = wrap(psi - psi_obs)
+    return lambda_obs * x * math.exp(-x * x / (2.0 * sigma * sigma))
+
+
+class Repeller(NamedTuple):
+    """A repeller erected by one obstacle: direction psi_obs (rad, NED), strength lambda_obs (1/s),
+    range sigma (rad), clearance d_m (m) used by the path-speed dynamics."""
+
+    psi_obs: float
+    lambda_obs: float
+    sigma: float
+    d_m: float
+
+
+def obstacle_repeller(psi_obs: float, d_centre_m: float, r_obstacle_m: float, r_airship_m: float,
+                      beta1: float, beta2_m: float, d_max_m: float) -> Repeller:
+    """Repeller of a round obstacle (radius r_obstacle_m, centre d_centre_m away in direction
+    psi_obs) for an airship of half-width r_airship_m (note 2.1, airship adaptations): clearance
+    d = d_c - R_o - R_airship, strength from obstacle_strength, width from obstacle_width with
+    Delta theta = obstacle_sector_width. Other airships are obstacles of their hull half-width."""
+    d_m = max(d_centre_m - r_obstacle_m - r_airship_m, 0.0)
+    lam = obstacle_strength(d_m, beta1, beta2_m, d_max_m)
+    sigma = obstacle_width(d_m, obstacle_sector_width(d_centre_m, r_obstacle_m), r_airship_m)
+    return Repeller(psi_obs, lam, sigma, d_m)
+
+
+def f_obs_sum(psi: float, repellers: Iterable[Repeller]) -> float:
+    """Sum of the obstacle repellers at psi (IECON'98 eq. 7), rad/s."""
+    return sum(f_obs(psi, r.psi_obs, r.lambda_obs, r.sigma) for r in repellers)
+
+
+def obstacle_potential(psi: float, repellers: Iterable[Repeller]) -> float:
+    """Potential U(psi) of the repellers (course report, note 2.3), rad^2/s:
+    sum_i lambda_i sigma_i^2 (exp(-wrap(psi - psi_i)^2 / (2 sigma_i^2)) - 1/sqrt(e)).
+    -dU/dpsi = sum f_obs,i; U_i > 0 exactly when |psi - psi_i| < sigma_i, i.e. the heading points
+    into a repulsion zone. Drives the obstacle/target switch of the path-speed dynamics."""
+    total = 0.0
+    for r in repellers:
+        x = wrap(psi - r.psi_obs)
+        s2 = r.sigma * r.sigma
+        total += r.lambda_obs * s2 * (math.exp(-x * x / (2.0 * s2)) - _INV_SQRT_E)
+    return total
+
+
+def obstacle_potential_scale(repellers: Iterable[Repeller]) -> float:
+    """sum_i lambda_i sigma_i^2 (rad^2/s): the scale of obstacle_potential (U_i ranges over
+    lambda_i sigma_i^2 [-1/sqrt(e), 1 - 1/sqrt(e)]); 0 when no repeller is active."""
+    return sum(r.lambda_obs * r.sigma * r.sigma for r in repellers)
+
+
+def noise_increment(xi: float, q_rad2ps: float, dt_s: float) -> float:
+    """Euler-Maruyama increment of the stochastic force f_stoch = sqrt(Q) xi(t) over dt_s
+    (note 2.1, 2.4): sqrt(Q dt) * xi (rad), xi a standard-normal sample. Small Q: it only has to
+    push the state off repellers in finite time. (The course code adds dt*sqrt(Q)*xi, whose
+    variance scales with dt^2; Q values are not interchangeable.)"""
+    return math.sqrt(q_rad2ps * dt_s) * xi
+
+
+# ---------------------------------------------------------------------------------------------
+# Followers: column, oblique, line
+# ---------------------------------------------------------------------------------------------
+
+def f_col(psi: float, gamma: float, lambda_col: float) -> float:
+    """Column formation (eq. 17), rad/s: -lambda_col * sin(psi_i - gamma_i). Attractor at gamma_i,
+    the direction at which the follower sees its leader (the text after eq. 17 says psi_i; note 4
+    item 3: it must be gamma_i)."""
+    return -lambda_col * math.sin(psi - gamma)
+
+
+def oblique_weights(l_m: float, l_d_m: float, mu_m: float) -> tuple[float, float]:
+    """Distance-dependent weights (lambda_attract, lambda_repel) of eqs. 22 and 24:
+    w_a = 1 / (1 + exp(-(l - l_d) / mu)), w_r = 1 - w_a. Too far (l > l_d): w_a > w_r. (The text
+    after eq. 24 says the opposite for l < l_d; the equations are right, note 4 item 7.)"""
+    z = (l_m - l_d_m) / mu_m
+    if z >= 0.0:
+        w_a = 1.0 / (1.0 + math.exp(-z))
+    else:
+        ez = math.exp(z)
+        w_a = ez / (1.0 + ez)
+    return w_a, 1.0 - w_a
+
+
+def oblique_directions(gamma: float, dgamma_d: float) -> tuple[float, float]:
+    """(gamma_attract, gamma_repel) (rad) of eqs. 21 and 23 with the sign correction of note 3.4 /
+    4 item 6: gamma + dgamma_d - s*pi/4 and gamma + dgamma_d + s*pi/4 with s = sign(dgamma_d).
+    gamma_attract is turned toward the leader's bearing, gamma_repel away from it, on both sides.
+    The printed s = +1 is right for one side only; on the other the follower runs away."""
+    s = math.copysign(1.0, dgamma_d) if dgamma_d != 0.0 else 0.0
+    psi_d = gamma + dgamma_d
+    return psi_d - s * math.pi / 4.0, psi_d + s * math.pi / 4.0
+
+
+def f_oblique(psi: float, gamma: float, l_m: float, l_d_m: float, dgamma_d: float,
+              lambda_obl: float, mu_m: float) -> float:
+    """Oblique formation (eqs. 19-24, sign-corrected), rad/s:
+    -lambda_obl [w_a(l) sin(psi - gamma_attract) + w_r(l) sin(psi - gamma_repel)].
+    Resultant attractor psi* = gamma + dgamma_d - s atan(tanh((l - l_d) / (2 mu))) (see
+    oblique_attractor): gamma + dgamma_d at l = l_d, turned up to pi/4 toward the leader when too
+    far and away from it when too close."""
+    w_a, w_r = oblique_weights(l_m, l_d_m, mu_m)
+    g_att, g_rep = oblique_directions(gamma, dgamma_d)
+    return -lambda_obl * (w_a * math.sin(psi - g_att) + w_r * math.sin(psi - g_rep))
+
+
+def f_line(psi: float, gamma: float, l_m: float, l_d_m: float, dgamma_d: float,
+           lambda_obl: float, mu_m: float) -> float:
+    """Line formation heading (Sec. 3.3): f_oblique with dgamma_d = +-pi/2 (NED: +pi/2 = follower on
+    the leader's right). Raises ValueError for any other dgamma_d."""
+    if abs(abs(dgamma_d) - math.pi / 2.0) > 1e-9:
+        raise ValueError(f"line formation needs |dgamma_d| = pi/2, got {dgamma_d!r} rad")
+    return f_oblique(psi, gamma, l_m, l_d_m, dgamma_d, lambda_obl, mu_m)
+
+
+def f_formation(psi: float, gamma: float, l_m: float, l_d_m: float, dgamma_d: float,
+                lambda_col: float, lambda_obl: float, mu_m: float) -> float:
+    """Formation-keeping term of a follower (rad/s): f_col (eq. 17) for dgamma_d = 0, otherwise
+    f_oblique (eqs. 19-24 corrected; the line is the case |dgamma_d| = pi/2)."""
+    if dgamma_d == 0.0:
+        return f_col(psi, gamma, lambda_col)
+    return f_oblique(psi, gamma, l_m, l_d_m, dgamma_d, lambda_obl, mu_m)
+
+
+def oblique_attractor(gamma: float, l_m: float, l_d_m: float, dgamma_d: float, mu_m: float) -> float:
+    """Closed-form attractor of f_oblique (note 3.4, checked there numerically), rad (wrapped):
+    gamma + dgamma_d - s * atan(tanh((l - l_d) / (2 mu)))."""
+    s = math.copysign(1.0, dgamma_d) if dgamma_d != 0.0 else 0.0
+    return wrap(gamma + dgamma_d - s * math.atan(math.tanh((l_m - l_d_m) / (2.0 * mu_m))))
+
+
+def oblique_relaxation_rate(l_m: float, l_d_m: float, lambda_obl: float, mu_m: float) -> float:
+    """Relaxation rate (1/s) of f_oblique at its attractor (note 3.4):
+    lambda_obl * sqrt((1 + (2 w_a - 1)^2) / 2), between lambda_obl/sqrt(2) (at l = l_d) and
+    lambda_obl."""
+    w_a, _ = oblique_weights(l_m, l_d_m, mu_m)
+    return lambda_obl * math.sqrt((1.0 + (2.0 * w_a - 1.0) ** 2) / 2.0)
