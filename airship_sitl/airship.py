@@ -18,7 +18,7 @@ import numpy as np
 from airship_sitl.control.lowlevel import LowLevelController, Measured
 from airship_sitl.control.references import Idle, Reference
 from airship_sitl.physics import dynamics as dyn
-from airship_sitl.physics.gnc import Rquat, euler2q, q2euler
+from airship_sitl.physics.gnc import Rquat, euler2q
 from airship_sitl.physics.params import AirshipModel, load_airship_model
 from airship_sitl.vehicle_api import ActuatorState, AirshipLimits, VehicleState
 
@@ -35,12 +35,6 @@ _ZERO3 = np.zeros(3)
 _ZERO6 = np.zeros(6)
 _ZERO3.setflags(write=False)
 _ZERO6.setflags(write=False)
-
-
-def _ro(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 class Airship:
@@ -67,7 +61,7 @@ class Airship:
         self.t_s = float(t0_s)
         self.x = np.zeros(dyn.NX)
         self._saturated = False
-        self._a_ned = np.zeros(3)
+        self._obs_args = (model.P, model.M_RB, model.M_A, model.D_L, model.strip_x_m, model.strip_Ddx_m2)
         self.reset(np.asarray(p0_ned_m, dtype=float), yaw0_rad)
 
     @classmethod
@@ -80,15 +74,27 @@ class Airship:
         self.x[:] = 0.0
         self.x[dyn.IX_P:dyn.IX_P + 3] = p_ned_m
         self.x[dyn.IX_Q:dyn.IX_Q + 4] = euler2q(0.0, 0.0, float(yaw_rad))
-        self._a_ned = np.zeros(3)
         self.controller.reset()
         self._wind_now = self._wind_at(self.x[0:3], self.t_s)
-        self._state = self._make_state()
+        self._observe(_ZERO3, 0.0)
 
     def _wind_at(self, p: np.ndarray, t: float) -> np.ndarray:
         if self.wind is None:
             return _ZERO3
         return np.asarray(self.wind.wind_ned(p, t), dtype=float)
+
+    def _observe(self, v_ned_prev: np.ndarray, dt: float) -> None:
+        o = dyn.observe(self.x, self._wind_now, v_ned_prev, dt, *self._obs_args)
+        o.setflags(write=False)
+        self._obs = o
+        act = self.x[dyn.IX_ACT:dyn.IX_ACT + 4].tolist()
+        self._state = VehicleState(
+            t_s=self.t_s, p_ned_m=o[dyn.O_P:dyn.O_P + 3], v_ned_mps=o[dyn.O_V:dyn.O_V + 3],
+            a_ned_mps2=o[dyn.O_A:dyn.O_A + 3], q_ned_body=o[dyn.O_Q:dyn.O_Q + 4],
+            rpy_rad=o[dyn.O_RPY:dyn.O_RPY + 3], v_body_mps=o[dyn.O_VB:dyn.O_VB + 3],
+            omega_body_radps=o[dyn.O_W:dyn.O_W + 3], wind_ned_mps=o[dyn.O_WIND:dyn.O_WIND + 3],
+            airspeed_mps=float(o[dyn.O_AIRSPEED]),
+            actuators=ActuatorState(act[0], act[1], act[2], act[3], self._saturated))
 
     @property
     def state(self) -> VehicleState:
@@ -96,19 +102,13 @@ class Airship:
 
     def measured(self) -> Measured:
         """Controller inputs from the truth state (perfect estimation)."""
-        st = self._state
-        R = Rquat(self.x[dyn.IX_Q:dyn.IX_Q + 4])
-        v_rel_body = R.T @ (st.v_ned_mps - st.wind_ned_mps)
+        o = self._obs.tolist()
         return Measured(
-            psi_rad=float(st.rpy_rad[2]), theta_rad=float(st.rpy_rad[1]), phi_rad=float(st.rpy_rad[0]),
-            r_radps=float(st.omega_body_radps[2]), u_mps=float(st.v_body_mps[0]),
-            u_r_mps=float(v_rel_body[0]), w_r_mps=float(v_rel_body[2]), h_up_m=st.h_up_m,
-            h_dot_mps=float(-st.v_ned_mps[2]), p_n_m=float(st.p_ned_m[0]), p_e_m=float(st.p_ned_m[1]),
-            v_n_mps=float(st.v_ned_mps[0]), v_e_mps=float(st.v_ned_mps[1]),
-            mu_rad=float(self.x[dyn.IX_ACT + 2]),
-            tau_passive=tuple(dyn.tau_passive(self.x, st.wind_ned_mps, self.model.P, self.model.M_RB,
-                                              self.model.M_A, self.model.D_L, self.model.strip_x_m,
-                                              self.model.strip_Ddx_m2).tolist()))
+            psi_rad=o[dyn.O_RPY + 2], theta_rad=o[dyn.O_RPY + 1], phi_rad=o[dyn.O_RPY],
+            r_radps=o[dyn.O_W + 2], u_mps=o[dyn.O_VB], u_r_mps=o[dyn.O_VREL],
+            w_r_mps=o[dyn.O_VREL + 2], h_up_m=-o[dyn.O_P + 2], h_dot_mps=-o[dyn.O_V + 2],
+            p_n_m=o[dyn.O_P], p_e_m=o[dyn.O_P + 1], v_n_mps=o[dyn.O_V], v_e_mps=o[dyn.O_V + 1],
+            mu_rad=float(self.x[dyn.IX_ACT + 2]), tau_passive=tuple(o[dyn.O_TAUP:dyn.O_TAUP + 6]))
 
     def step(self, reference: Reference = Idle()) -> VehicleState:
         """Advance one dt_s under `reference` (closed loop)."""
@@ -120,32 +120,14 @@ class Airship:
         """Advance one dt_s holding raw thruster commands [T_port N, T_stbd N, mu rad, T_stern N]."""
         vw = self._wind_now
         if self.disturbance is not None:
+            o = self._obs
             R = Rquat(self.x[dyn.IX_Q:dyn.IX_Q + 4])
-            v_rel = R.T @ (self._state.v_ned_mps - vw)
-            tau_d = np.asarray(self.disturbance.tau_body(self.t_s, R, v_rel), dtype=float)
+            tau_d = np.asarray(self.disturbance.tau_body(self.t_s, R, o[dyn.O_VREL:dyn.O_VREL + 3]), dtype=float)
         else:
             tau_d = _ZERO6
-        v_before = self._state.v_ned_mps
+        v_before = self._obs[dyn.O_V:dyn.O_V + 3]
         self.x = dyn.rk4_step(self.x, u_cmd, vw, tau_d, self.dt_s, *self._args)
         self.t_s += self.dt_s
         self._wind_now = self._wind_at(self.x[0:3], self.t_s)
-        state = self._make_state()
-        self._a_ned = (state.v_ned_mps - v_before) / self.dt_s
-        self._state = state = self._make_state()
-        return state
-
-    def _make_state(self) -> VehicleState:
-        x = self.x
-        q = x[dyn.IX_Q:dyn.IX_Q + 4]
-        R = Rquat(q)
-        v_body = x[dyn.IX_NU:dyn.IX_NU + 3]
-        v_ned = R @ v_body
-        wind = self._wind_now
-        act = x[dyn.IX_ACT:dyn.IX_ACT + 4]
-        return VehicleState(
-            t_s=self.t_s, p_ned_m=_ro(x[0:3]), v_ned_mps=_ro(v_ned), a_ned_mps2=_ro(self._a_ned),
-            q_ned_body=_ro(q), rpy_rad=_ro(q2euler(q)), v_body_mps=_ro(v_body),
-            omega_body_radps=_ro(x[dyn.IX_NU + 3:dyn.IX_NU + 6]), wind_ned_mps=_ro(wind),
-            airspeed_mps=float(np.linalg.norm(v_ned - wind)),
-            actuators=ActuatorState(float(act[0]), float(act[1]), float(act[2]), float(act[3]),
-                                    self._saturated))
+        self._observe(v_before, self.dt_s)
+        return self._state

@@ -74,6 +74,7 @@ class _LoopState:
     i_h: float = 0.0
     h_hold_m: float | None = None
     psi_hold_rad: float | None = None
+    on_station: bool = False
     mode: type | None = None
 
 
@@ -115,9 +116,18 @@ class LowLevelController:
         self.band_u = 0.1 * self.u_max
         self.band_h = self.climb_max / self.k_h * 0.2
         self.band_psi = math.radians(5.0)
-        # Braking / approach: decelerate at a fraction of what drag alone would give.
-        self.a_approach = 0.5 * self.u_max * wu
+        # Approach profile: the speed from which hull drag alone, (m + A11) u_dot = -(X_uu u^2 +
+        # D_L11 u), stops the airship within the remaining distance d:
+        #   s(u) = (m + A11)/X_uu ln(1 + X_uu u / D_L11)  =>  u(d) = D_L11/X_uu (exp(X_uu d/(m + A11)) - 1).
+        # Reverse vectoring is not counted on: altitude has priority for the thrust.
+        self.X_uu = 0.5 * model.cfg.atmosphere.rho_kgm3 * model.cfg.hull.V_m3 ** (2.0 / 3.0) * model.cfg.aero.C_DV
+        self.d_u = max(float(model.D_L[0]), 1e-3 * self.m11)   # a floor keeps u(d) finite
         self._s = _LoopState()
+
+    def stopping_speed(self, dist_m: float) -> float:
+        """Largest forward speed (m/s) from which drag alone stops the airship within dist_m (m)."""
+        x = min(self.X_uu * dist_m / self.m11, 30.0)
+        return self.d_u / self.X_uu * math.expm1(x)
 
     def reset(self) -> None:
         """Forget integrators and holds (disarm, mode change)."""
@@ -154,18 +164,25 @@ class LowLevelController:
             n, e, d = ref.p_ned_m
             dn, de = n - m.p_n_m, e - m.p_e_m
             dist = math.hypot(dn, de)
+            # Station keeping with hysteresis: inside the acceptance radius the airship stops and
+            # holds its heading rather than chasing the point (which, underactuated, it would
+            # orbit at its minimum turn radius); it re-approaches past twice that radius.
+            if s.on_station and dist > 2.0 * self.accept_radius:
+                s.on_station = False
+            elif not s.on_station and (dist < self.accept_radius or (
+                    dist < 2.0 * self.accept_radius and dn * m.v_n_mps + de * m.v_e_mps <= 0.0)):
+                s.on_station = True
+                s.psi_hold_rad = m.psi_rad
+            if s.on_station:
+                psi_d = ref.yaw_rad if ref.yaw_rad is not None else s.psi_hold_rad
+                return psi_d, 0.0, 0.0, 0.0, -d, 0.0
             u_lim = self.u_max if ref.max_speed_mps is None else min(self.u_max, ref.max_speed_mps)
-            if dist > 0.3 * self.accept_radius or ref.yaw_rad is None:
-                psi_d = math.atan2(de, dn) if dist > 1e-3 else m.psi_rad
-                if dist <= 0.3 * self.accept_radius:
-                    psi_d = s.psi_hold_rad if s.psi_hold_rad is not None else m.psi_rad
-                else:
-                    s.psi_hold_rad = psi_d
-            else:
-                psi_d = ref.yaw_rad
-            align = max(0.0, math.cos(_ssa(m.psi_rad - math.atan2(de, dn)))) if dist > 1e-3 else 0.0
-            u_d = min(u_lim, math.sqrt(2.0 * self.a_approach * dist), self.k_u * dist) * align
-            return psi_d, 0.0, u_d, 0.0, -d, 0.0
+            bearing = math.atan2(de, dn)
+            # cos^4: a target well off the nose is turned towards at near-zero speed (the stern
+            # thruster pivots the hull) instead of being orbited at the minimum turn radius.
+            align = max(0.0, math.cos(_ssa(m.psi_rad - bearing))) ** 4
+            u_d = min(u_lim, self.stopping_speed(dist)) * align
+            return bearing, 0.0, u_d, 0.0, -d, 0.0
         raise TypeError(f"unsupported reference {ref!r}")
 
     # -- loops and allocation -------------------------------------------------------------------

@@ -235,3 +235,44 @@ def energy(x: np.ndarray, P: np.ndarray, M: np.ndarray) -> float:
     z_cg = z + R[2, 0] * P[P_XG] + R[2, 1] * P[P_YG] + R[2, 2] * P[P_ZG]
     return kin - P[P_W] * z_cg + P[P_B] * z
 
+
+
+# Layout of the observation vector returned by observe().
+O_P, O_V, O_A, O_Q, O_RPY, O_VB, O_W, O_WIND, O_AIRSPEED, O_VREL, O_TAUP = 0, 3, 6, 9, 13, 16, 19, 22, 25, 26, 29
+NO = 35
+
+
+@njit(**_JIT)
+def observe(x: np.ndarray, vw_ned: np.ndarray, v_ned_prev: np.ndarray, dt: float, P: np.ndarray,
+            MRB: np.ndarray, MA: np.ndarray, DL: np.ndarray, strip_x: np.ndarray,
+            strip_Ddx: np.ndarray) -> np.ndarray:
+    """Everything the flight controller and the low-level controller read, in one pass:
+    p_ned, v_ned, a_ned (mean over the last step), q, [phi theta psi], v_body, omega, wind_ned,
+    airspeed, air-relative body velocity and tau_passive (see the O_* offsets)."""
+    o = np.empty(NO)
+    q = x[IX_Q:IX_Q + 4]
+    R = Rquat(q)
+    vb = x[IX_NU:IX_NU + 3]
+    for i in range(3):
+        o[O_P + i] = x[i]
+        v = R[i, 0] * vb[0] + R[i, 1] * vb[1] + R[i, 2] * vb[2]
+        o[O_V + i] = v
+        o[O_A + i] = (v - v_ned_prev[i]) / dt if dt > 0.0 else 0.0
+        o[O_VB + i] = vb[i]
+        o[O_W + i] = x[IX_NU + 3 + i]
+        o[O_WIND + i] = vw_ned[i]
+    for i in range(4):
+        o[O_Q + i] = q[i]
+    o[O_RPY] = math.atan2(R[2, 1], R[2, 2])
+    o[O_RPY + 1] = math.asin(min(1.0, max(-1.0, -R[2, 0])))
+    o[O_RPY + 2] = math.atan2(R[1, 0], R[0, 0])
+    s2 = 0.0
+    for i in range(3):
+        d = vb[i] - (R[0, i] * vw_ned[0] + R[1, i] * vw_ned[1] + R[2, i] * vw_ned[2])
+        o[O_VREL + i] = d
+        s2 += d * d
+    o[O_AIRSPEED] = math.sqrt(s2)
+    tp = tau_passive(x, vw_ned, P, MRB, MA, DL, strip_x, strip_Ddx)
+    for i in range(6):
+        o[O_TAUP + i] = tp[i]
+    return o
