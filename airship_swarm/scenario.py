@@ -1,0 +1,497 @@
+"""Scenario files: one YAML document read once into typed, validated objects.
+
+``load_scenario(path)`` returns a :class:`Scenario`: origin, airships (MAVLink system ids, model
+files, start poses), wind and turbulence, obstacles, the named formation matrices (each checked
+with ``autopilot.formation.FormationMatrix``, i.e. eq. 26), the lead's mission with formation
+switches by name, success criteria, simulation settings and an optional multi-host bus section.
+
+Degrees only in YAML; radians and SI are exposed through properties (``yaw_rad``,
+``dgamma_d_rad``, ``bearing_error_max_rad`` ...), and the formation set as FormationMatrix objects.
+Every problem raises :class:`ScenarioError` naming the file, the key path and the line, e.g.
+``configs/scenarios/x.yaml: airships[1].start.yaw_deg: Input should be a valid number (line 12)``.
+The key-by-key reference is docs/scenarios.md.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+from autopilot.formation import FormationError, FormationMatrix
+from ground_station.mission_files import (
+    ConfigFileError,
+    ConfigIssues,
+    GeoPoint,
+    Loc,
+    Mission,
+    MissionSpec,
+    local_to_geodetic,
+    validate_yaml_file,
+)
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+AIRSHIP_MODELS_DIR = REPO_ROOT / "configs" / "airships"
+"""Relative airship model paths are looked up here."""
+
+MAX_SYSID = 254  # 255 is the ground station's system id (airship_common.mavlink_ids)
+
+
+class ScenarioError(ConfigFileError):
+    """A scenario file that cannot be used; one line per problem, each naming file and key."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _finite(**kw: Any) -> Any:
+    return Field(allow_inf_nan=False, **kw)
+
+
+# ------------------------------------------------------------------------------------------------
+# Sections
+# ------------------------------------------------------------------------------------------------
+
+
+class Origin(GeoPoint):
+    """Origin of the local NED frame: lat_deg, lon_deg (WGS-84, deg), alt_m (m AMSL), and agl_m,
+    the height (m) of the origin above the ground beneath it (wind shear and turbulence use
+    height above ground: h_agl = agl_m + h_up)."""
+
+    agl_m: float = _finite(default=0.0, ge=0.0)
+
+    @property
+    def geo(self) -> GeoPoint:
+        return GeoPoint(lat_deg=self.lat_deg, lon_deg=self.lon_deg, alt_m=self.alt_m)
+
+
+class StartPose(_Strict):
+    """Start position in the local frame (m: north, east, up above the origin) and yaw (deg,
+    clockwise from north)."""
+
+    north_m: float = _finite()
+    east_m: float = _finite()
+    h_up_m: float = _finite()
+    yaw_deg: float = _finite(ge=-360.0, le=360.0)
+
+    @property
+    def yaw_rad(self) -> float:
+        """Yaw wrapped to (-pi, pi], rad."""
+        a = math.remainder(math.radians(self.yaw_deg), 2.0 * math.pi)
+        return math.pi if a == -math.pi else a
+
+    @property
+    def p_ned_m(self) -> tuple[float, float, float]:
+        """(north, east, down) position, m."""
+        return (self.north_m, self.east_m, -self.h_up_m)
+
+
+class AirshipSpec(_Strict):
+    """One airship: id (= MAVLink system id, 1..254), model file (relative to configs/airships,
+    or absolute; stored resolved and checked to exist), start pose."""
+
+    id: int = Field(ge=1, le=MAX_SYSID)
+    model: Path
+    start: StartPose
+
+    @field_validator("model")
+    @classmethod
+    def _resolve_model(cls, v: Path, info: ValidationInfo) -> Path:
+        base = Path((info.context or {}).get("airships_dir", AIRSHIP_MODELS_DIR))
+        p = v if v.is_absolute() else base / v
+        if not p.is_file():
+            raise ValueError(f"airship model file not found: {p}")
+        return p.resolve()
+
+
+class MeanWindSpec(_Strict):
+    """Mean wind with a log shear law (airship_sitl.environment.shear): W20_mps is the wind at the
+    law's reference height (6.096 m for "mil"), from_deg the direction it blows FROM (clockwise
+    from north, deg), law "mil" (MIL-F-8785C in SI) or "paper_eq14" (the paper's printed form),
+    z0_category "C"/"other" or an explicit roughness length z0_m (m)."""
+
+    W20_mps: float = _finite(default=0.0, ge=0.0)
+    from_deg: float = _finite(default=0.0, ge=0.0, lt=360.0)
+    law: Literal["mil", "paper_eq14"] = "mil"
+    z0_category: Literal["C", "other"] = "C"
+    z0_m: float | None = _finite(default=None, gt=0.0, lt=0.9144)
+
+    @property
+    def from_rad(self) -> float:
+        return math.radians(self.from_deg)
+
+
+class TurbulenceSpec(_Strict):
+    """Turbulence: model "none" or "dryden" (MIL-F-8785C low altitude, frozen field). W20_mps sets
+    the intensity (sigma_w = 0.1 W20); None = the mean wind's W20_mps."""
+
+    model: Literal["none", "dryden"] = "none"
+    W20_mps: float | None = _finite(default=None, ge=0.0)
+
+
+class WindSpec(_Strict):
+    """Wind section: mean wind and turbulence (calm air when omitted). Stand-in until
+    airship_sitl.environment publishes its pydantic WindConfig; same intent and parameter names
+    as its ShearWind and DrydenWind constructors."""
+
+    mean: MeanWindSpec = MeanWindSpec()
+    turbulence: TurbulenceSpec = TurbulenceSpec()
+
+    @property
+    def is_calm(self) -> bool:
+        return self.mean.W20_mps == 0.0 and (
+            self.turbulence.model == "none" or self.turbulence.W20_mps == 0.0
+        )
+
+
+class ObstacleSpec(_Strict):
+    """A vertical cylinder: centre north_m/east_m (m, local), radius_m (m), top_h_up_m (m above the
+    origin; None = unbounded, the paper's obstacles are avoided by heading, not by climbing)."""
+
+    name: str | None = None
+    north_m: float = _finite()
+    east_m: float = _finite()
+    radius_m: float = _finite(gt=0.0)
+    top_h_up_m: float | None = _finite(default=None)
+
+    def contains(self, north_m: float, east_m: float, h_up_m: float, margin_m: float = 0.0) -> bool:
+        """True when the point lies inside the cylinder grown by margin_m."""
+        if self.top_h_up_m is not None and h_up_m > self.top_h_up_m + margin_m:
+            return False
+        return math.hypot(north_m - self.north_m, east_m - self.east_m) < self.radius_m + margin_m
+
+
+class FormationRowSpec(_Strict):
+    """One row of a formation matrix (eq. 26, autopilot.formation): airship id, its leader (0 for
+    the lead), l_d_m (m; lead: stop distance short of the target), dgamma_d_deg (deg, > 0 =
+    follower on its leader's right; lead: 0), dh_m (m above its leader; lead: formation altitude
+    h_up)."""
+
+    id: int = Field(ge=1, le=MAX_SYSID)
+    leader: int = Field(ge=0, le=MAX_SYSID)
+    l_d_m: float = _finite()
+    dgamma_d_deg: float = _finite(ge=-180.0, le=180.0)
+    dh_m: float = _finite()
+
+    @property
+    def dgamma_d_rad(self) -> float:
+        return math.radians(self.dgamma_d_deg)
+
+
+class FormationSpec(_Strict):
+    """A named formation matrix; its position in ``formations`` is its index in the uploaded set
+    (the param1 of a formation-switch mission item)."""
+
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
+    description: str = ""
+    rows: list[FormationRowSpec] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _eq26(self) -> FormationSpec:
+        index_of: dict[int, int] = {}
+        for j, row in enumerate(self.rows):
+            if row.id in index_of:
+                raise ConfigIssues([(("rows", j, "id"),
+                                     f"airship {row.id} already has row {index_of[row.id]}")])
+            index_of[row.id] = j
+        try:
+            self._matrix = FormationMatrix.from_rows(r.model_dump() for r in self.rows)
+        except FormationError as exc:
+            j = index_of.get(exc.airship_id) if exc.airship_id is not None else None
+            loc: Loc = ("rows", j) if j is not None else ("rows",)
+            if exc.rule.startswith("every leader is") and j is not None:
+                loc = loc + ("leader",)
+            raise ConfigIssues([(loc, f"{exc.detail} (rule: {exc.rule})")]) from None
+        return self
+
+    _matrix: FormationMatrix = PrivateAttr()
+
+    @property
+    def matrix(self) -> FormationMatrix:
+        """The validated formation matrix (SI, radians)."""
+        return self._matrix
+
+    @property
+    def lead_id(self) -> int:
+        return self._matrix.lead_id
+
+
+class SuccessCriteria(_Strict):
+    """When a run passes (airship-swarm run exits 0 exactly when all hold).
+
+    distance_error_max_pct: |l - l_d| <= this % of l_d for every follower once settled.
+    bearing_error_max_deg: bearing error (deg) once settled.
+    settle_time_s: allowance (s of sim time) after the start and after each formation switch
+        before the two error bounds are judged.
+    min_separation_m: safety distance: no two airships' centres closer than this (3-D, m).
+    lead_target_radius_m: the lead ends within this distance (m, horizontal) of its final waypoint.
+    max_sim_duration_s: the run is stopped (and fails if not done) after this much sim time.
+    min_obstacle_clearance_m: optional; every airship's centre stays this far (m) outside every
+        obstacle's surface.
+    ignore_errors_near_obstacles_m: optional; formation errors are not judged while an airship is
+        within this distance (m) of an obstacle surface (the paper keeps formation there only "as
+        close as possible").
+    """
+
+    distance_error_max_pct: float = _finite(gt=0.0, le=100.0)
+    bearing_error_max_deg: float = _finite(gt=0.0, le=180.0)
+    settle_time_s: float = _finite(ge=0.0)
+    min_separation_m: float = _finite(gt=0.0)
+    lead_target_radius_m: float = _finite(gt=0.0)
+    max_sim_duration_s: float = _finite(gt=0.0)
+    min_obstacle_clearance_m: float | None = _finite(default=None, ge=0.0)
+    ignore_errors_near_obstacles_m: float | None = _finite(default=None, ge=0.0)
+
+    @property
+    def distance_error_max_fraction(self) -> float:
+        return self.distance_error_max_pct / 100.0
+
+    @property
+    def bearing_error_max_rad(self) -> float:
+        return math.radians(self.bearing_error_max_deg)
+
+
+class SimulationSpec(_Strict):
+    """physics_dt_s: physics step (s). formation_rate_hz: formation-module update rate (Hz); its
+    period must be a whole number of physics steps (lockstep). default_speedup: sim seconds per
+    wall second when the command line gives none (a number > 0, or "max")."""
+
+    physics_dt_s: float = _finite(default=0.02, gt=0.0, le=0.1)
+    formation_rate_hz: float = _finite(default=10.0, gt=0.0, le=100.0)
+    default_speedup: float | Literal["max"] = 1.0
+
+    @field_validator("default_speedup")
+    @classmethod
+    def _positive(cls, v: float | str) -> float | str:
+        if isinstance(v, float) and not (v > 0.0 and math.isfinite(v)):
+            raise ValueError("must be a finite number > 0 or \"max\"")
+        return v
+
+    @model_validator(mode="after")
+    def _lockstep(self) -> SimulationSpec:
+        steps = self.formation_period_s / self.physics_dt_s
+        if steps < 1.0 - 1e-9 or abs(steps - round(steps)) > 1e-6:
+            raise ConfigIssues([(("formation_rate_hz",),
+                                 f"period {self.formation_period_s:g} s is not a whole number of "
+                                 f"physics steps of {self.physics_dt_s:g} s")])
+        return self
+
+    @property
+    def formation_period_s(self) -> float:
+        return 1.0 / self.formation_rate_hz
+
+    @property
+    def physics_steps_per_formation_step(self) -> int:
+        return round(self.formation_period_s / self.physics_dt_s)
+
+
+_ZENOH_ENDPOINT = re.compile(r"^(tcp|udp|tls|quic|ws|unixsock-stream)/\S+$")
+
+
+class BusSpec(_Strict):
+    """Multi-host Zenoh bus (omitted: the launcher's embedded router on 127.0.0.1).
+
+    router_listen: endpoints this host's router listens on, e.g. "tcp/0.0.0.0:7447".
+    router_connect: other hosts' routers to connect to, e.g. "tcp/10.0.0.2:7447".
+    config_file: optional Zenoh JSON5 config for the router (e.g. user/password or TLS),
+        relative to the scenario file or absolute.
+    """
+
+    router_listen: list[str] = Field(default_factory=list)
+    router_connect: list[str] = Field(default_factory=list)
+    config_file: Path | None = None
+
+    @field_validator("router_listen", "router_connect")
+    @classmethod
+    def _endpoints(cls, v: list[str]) -> list[str]:
+        for e in v:
+            if not _ZENOH_ENDPOINT.match(e):
+                raise ValueError(f"{e!r} is not a Zenoh endpoint like 'tcp/127.0.0.1:7447'")
+        return v
+
+    @field_validator("config_file")
+    @classmethod
+    def _config_exists(cls, v: Path | None, info: ValidationInfo) -> Path | None:
+        if v is None:
+            return None
+        base = Path((info.context or {}).get("scenario_dir", "."))
+        p = v if v.is_absolute() else base / v
+        if not p.is_file():
+            raise ValueError(f"Zenoh config file not found: {p}")
+        return p.resolve()
+
+
+# ------------------------------------------------------------------------------------------------
+# Scenario
+# ------------------------------------------------------------------------------------------------
+
+
+class Scenario(_Strict):
+    """A whole scenario (module docstring; docs/scenarios.md)."""
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    seed: int = Field(ge=0)
+    origin: Origin
+    airships: list[AirshipSpec] = Field(min_length=1)
+    wind: WindSpec = WindSpec()
+    obstacles: list[ObstacleSpec] = Field(default_factory=list)
+    formations: list[FormationSpec] = Field(min_length=1)
+    initial_formation: str | None = None
+    mission: MissionSpec
+    success: SuccessCriteria
+    simulation: SimulationSpec = SimulationSpec()
+    bus: BusSpec | None = None
+
+    _source: Path | None = PrivateAttr(default=None)
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> Scenario:
+        issues: list[tuple[Loc, str]] = []
+        ids: dict[int, int] = {}
+        for i, a in enumerate(self.airships):
+            if a.id in ids:
+                issues.append((("airships", i, "id"),
+                               f"duplicate airship id {a.id} (also airships[{ids[a.id]}])"))
+            else:
+                ids[a.id] = i
+        names: dict[str, int] = {}
+        for k, f in enumerate(self.formations):
+            if f.name in names:
+                issues.append((("formations", k, "name"),
+                               f"duplicate formation name {f.name!r} (also formations[{names[f.name]}])"))
+            else:
+                names[f.name] = k
+            row_ids = {r.id for r in f.rows}
+            for j, r in enumerate(f.rows):
+                if r.id not in ids:
+                    issues.append((("formations", k, "rows", j, "id"),
+                                   f"airship {r.id} is not in airships"))
+            missing = sorted(set(ids) - row_ids)
+            if missing:
+                issues.append((("formations", k, "rows"),
+                               f"no row for airship(s) {missing}: every airship needs a row"))
+        leads = {f.lead_id for f in self.formations}
+        if len(leads) > 1:
+            issues.append((("formations",),
+                           f"all formations must have the same lead (the mission lives on it); "
+                           f"leads: {sorted(leads)}"))
+        if self.initial_formation is not None and self.initial_formation not in names:
+            issues.append((("initial_formation",), f"unknown formation {self.initial_formation!r}"))
+        issues.extend((("mission",) + loc, msg) for loc, msg in
+                      self.mission.reference_issues(list(names), has_origin=True))
+        for i, a in enumerate(self.airships):
+            for k, ob in enumerate(self.obstacles):
+                if ob.contains(a.start.north_m, a.start.east_m, a.start.h_up_m):
+                    issues.append((("airships", i, "start"), f"starts inside obstacles[{k}]"))
+            for j in range(i):
+                b = self.airships[j]
+                d = math.dist((a.start.north_m, a.start.east_m, a.start.h_up_m),
+                              (b.start.north_m, b.start.east_m, b.start.h_up_m))
+                if d < self.success.min_separation_m:
+                    issues.append((("airships", i, "start"),
+                                   f"{d:.1f} m from airships[{j}], closer than "
+                                   f"success.min_separation_m = {self.success.min_separation_m:g}"))
+        for n, it in enumerate(self.mission.items):
+            wp = it.waypoint
+            if wp is None or wp.north_m is None or wp.east_m is None:
+                continue
+            for k, ob in enumerate(self.obstacles):
+                h = wp.h_up_m if wp.h_up_m is not None else -math.inf
+                if ob.contains(wp.north_m, wp.east_m, h):
+                    issues.append((("mission", "items", n, "waypoint"),
+                                   f"lies inside obstacles[{k}]: unreachable"))
+        if issues:
+            raise ConfigIssues(issues)
+        return self
+
+    # --- views ----------------------------------------------------------------------------------
+
+    @property
+    def source(self) -> Path | None:
+        """The file this scenario was loaded from (None if built in code)."""
+        return self._source
+
+    @property
+    def airship_ids(self) -> tuple[int, ...]:
+        return tuple(a.id for a in self.airships)
+
+    def airship(self, airship_id: int) -> AirshipSpec:
+        for a in self.airships:
+            if a.id == airship_id:
+                return a
+        raise KeyError(f"no airship {airship_id} in scenario {self.name!r}")
+
+    @property
+    def lead_id(self) -> int:
+        """The lead airship (leader 0 in every formation)."""
+        return self.formations[0].lead_id
+
+    @property
+    def formation_names(self) -> tuple[str, ...]:
+        """Formation names in upload order (index = param1 of a formation switch)."""
+        return tuple(f.name for f in self.formations)
+
+    def formation_index(self, name: str) -> int:
+        try:
+            return self.formation_names.index(name)
+        except ValueError:
+            raise KeyError(f"no formation {name!r}; known: {', '.join(self.formation_names)}") from None
+
+    @property
+    def formation_matrices(self) -> tuple[FormationMatrix, ...]:
+        """The formation set in upload order, as validated FormationMatrix objects (SI, rad)."""
+        return tuple(f.matrix for f in self.formations)
+
+    @property
+    def initial_formation_index(self) -> int:
+        """Index of the formation flown from the start (default: the first)."""
+        return 0 if self.initial_formation is None else self.formation_index(self.initial_formation)
+
+    def start_geodetic(self, airship_id: int) -> GeoPoint:
+        """Start position of an airship as lat/lon/alt (AMSL)."""
+        s = self.airship(airship_id).start
+        return local_to_geodetic(self.origin.geo, s.north_m, s.east_m, s.h_up_m)
+
+    def mission_plan(self) -> Mission:
+        """The lead's mission as MAVLink items (home = the lead's start position; formation
+        switches by index into ``formation_names``)."""
+        return Mission(home=self.start_geodetic(self.lead_id),
+                       items=self.mission.to_items(self.origin.geo, self.formation_names))
+
+    def final_target_ned_m(self) -> tuple[float, float, float]:
+        """(north, east, down) of the mission's last waypoint, m."""
+        last = [it for it in self.mission_plan().items if it.command == 16][-1]
+        n, e, u = last.local_neu(self.origin.geo)
+        return (n, e, -u)
+
+
+def load_scenario(path: str | Path, *, airships_dir: str | Path | None = None) -> Scenario:
+    """Read and validate a scenario file once.
+
+    ``airships_dir``: where relative airship model paths are looked up (default: the repository's
+    configs/airships). Raises ScenarioError naming file, key path and line for every problem,
+    including YAML syntax errors and duplicate keys.
+    """
+    context = {
+        "airships_dir": Path(airships_dir) if airships_dir is not None else AIRSHIP_MODELS_DIR,
+        "scenario_dir": Path(path).parent,
+    }
+    try:
+        scenario = validate_yaml_file(path, Scenario, context)
+    except ConfigFileError as exc:
+        raise ScenarioError(exc.path, exc.issues) from None
+    scenario._source = Path(path)
+    return scenario

@@ -1,0 +1,87 @@
+# Bicho et al., "Airship Formation Control", Sec. 4, Fig. 8 (and Fig. 1, which it resembles):
+# the lead travels to a target placed behind an obstacle; the followers keep an oblique formation
+# "as close as possible" while avoiding the obstacle; wind and turbulence act on all airships
+# (Sec. 2.3; Fig. 4 plots the perturbations of this run).
+#
+# Where each number comes from:
+#   [P] the paper (figure / section named);
+#   [E] an engineering choice for this simulator (the paper prints no numbers for Fig. 8);
+#   [M] the airship model configs/airships/as800.yaml (AS800 class: hull 10.5 m, u_max 4 m/s).
+# Angles: local NED, clockwise from north; dgamma_d_deg > 0 puts a follower on its leader's RIGHT.
+name: paper_fig8
+description: >-
+  Fig. 8: three airships in an oblique formation fly to a target behind an obstacle,
+  with wind and turbulence on.
+seed: 8                       # [E] fixes the turbulence realisation
+
+origin:                       # [E] University of Minho, Guimaraes (the authors' campus)
+  lat_deg: 41.4525
+  lon_deg: -8.2910
+  alt_m: 200.0
+  agl_m: 0.0                  # [E] origin on the ground: shear height = h_up
+
+airships:                     # [P] Fig. 1 / Fig. 8: three airships. [M] outdoor AS800-class model
+  - id: 1                     # the lead, A1
+    model: as800.yaml
+    start: {north_m: 0.0, east_m: 0.0, h_up_m: 30.0, yaw_deg: 0.0}
+  - id: 2                     # [E] near its slot (30 m behind-right of A1, i.e. -21.2 N, +21.2 E)
+    model: as800.yaml
+    start: {north_m: -25.0, east_m: 20.0, h_up_m: 30.0, yaw_deg: 0.0}
+  - id: 3                     # [E] near its slot (60 m behind-right of A1, i.e. -42.4 N, +42.4 E)
+    model: as800.yaml
+    start: {north_m: -45.0, east_m: 40.0, h_up_m: 30.0, yaw_deg: 0.0}
+
+wind:                         # [P] Sec. 2.3: a log-shear mean wind (eq. 14) plus stochastic turbulence
+  mean:
+    W20_mps: 1.0              # [E] light breeze at 6.1 m; 1.33 m/s at the 30 m formation altitude.
+                              #     Chosen so a crosswind leaves the followers airspeed in hand
+                              #     (4 m/s ground speed needs <= 4.3 m/s airspeed; saturation ~5.3 m/s [M])
+    from_deg: 270.0           # [E] from the west: a crosswind on the northbound track
+    law: mil                  # [E] the SI-consistent MIL-F-8785C form; notes/airship_model.md 3.1 shows
+                              #     the printed eq. 14 mixes feet and metres ("paper_eq14" reproduces it)
+    z0_category: C            # [P] Sec. 2.3: Category C (terminal flight) chosen for a slow airship
+  turbulence:
+    model: dryden             # [E] MIL-F-8785C Dryden for the paper's "stochastic white noise" perturbation
+    W20_mps: 1.0              # [E] intensity from the same 1 m/s: sigma_w = 0.1 m/s
+
+obstacles:                    # [P] Fig. 8: one obstacle between the formation and the target
+  - name: tower
+    north_m: 250.0            # [E] 250 m ahead: the formation is settled before it gets there
+    east_m: 5.0               # [E] 5 m right of the track, so the lead turns left (defined side) and
+                              #     A2's slot line (+21 m) grazes it: a follower must avoid it too
+    radius_m: 15.0            # [E] wider than a hull length
+    # no top_h_up_m: unbounded, avoided by heading as in the paper
+
+formations:
+  # [P] Fig. 1 caption: "A2 and A3 follow A1 in an oblique formation": both rows name A1 as leader.
+  # l_d 30 m and 60 m at 45 deg [E] (three and six hull lengths); stop distance 5 m [E];
+  # formation altitude 30 m [E].
+  - name: oblique
+    rows:
+      - {id: 1, leader: 0, l_d_m: 5.0, dgamma_d_deg: 0.0, dh_m: 30.0}
+      - {id: 2, leader: 1, l_d_m: 30.0, dgamma_d_deg: 45.0, dh_m: 0.0}
+      - {id: 3, leader: 1, l_d_m: 60.0, dgamma_d_deg: 45.0, dh_m: 0.0}
+
+mission:
+  acceptance_radius_m: 10.0   # [E] about one hull length
+  cruise_speed_mps: 2.5       # [E] <= 4 m/s [M], with 1.5 m/s for the followers to catch up
+  items:
+    # [P] Fig. 8: "The target is placed behind an obstacle": 350 m behind it [E], so the
+    # formation re-settles before the lead arrives. 600 m, about 245 s of sim time.
+    - waypoint: {north_m: 600.0, east_m: 0.0, h_up_m: 30.0}
+
+success:
+  distance_error_max_pct: 5.0       # [issue 5]
+  bearing_error_max_deg: 5.0        # [issue 5]
+  settle_time_s: 60.0               # [E] after the start and after the obstacle has been passed
+  min_separation_m: 15.0            # [E] safety distance, 3-D between centres: 1.4 hull lengths [M]
+  lead_target_radius_m: 10.0        # [E] stop distance 5 m plus 5 m
+  max_sim_duration_s: 420.0         # [E] about 250 s needed
+  min_obstacle_clearance_m: 6.0     # [E] centre at least half a hull length (5.25 m) plus margin outside the surface
+  ignore_errors_near_obstacles_m: 25.0  # [P] Sec. 4 "maintaining formation (as close as possible)":
+                                    #     formation errors are not judged near the obstacle [E: 25 m]
+
+simulation:
+  physics_dt_s: 0.02
+  formation_rate_hz: 10.0
+  default_speedup: 1.0
