@@ -1,0 +1,459 @@
+"""Per-airship formation controller: integrates the attractor dynamics (autopilot.dynamics) and
+returns heading / speed / altitude references for the vehicle's low-level control.
+
+No I/O: the caller (the MAVLink/Zenoh process) measures, calls ``step`` at its own rate with sim
+time increments, and sends the references. The controller holds only its dynamical state: the
+behavioural variables psi_d (rad), v (m/s) and h_d (m, up) of the paper's eq. 15.
+
+Frames and units: local NED anchored at the scenario origin, positions p_ned_m = (north, east,
+down) in m, yaw clockwise from north in rad, h_up_m = -down, speeds in m/s.
+
+Per step:
+- lead (its row has leader 0; pass a Target): d psi/dt = f_tar + sum f_obs (+ noise),
+  dv/dt = g_obs + g_tar with V_tar stopping d_stop short of the target,
+  dh/dt = -lambda_z (h - h_form);
+- follower (pass its leader's LeaderState): d psi/dt = f_col | f_oblique (line = oblique at
+  +-90 deg) + sum f_obs (+ noise), dv/dt = g_obs + g_form with v_d,form from eq. 18 corrected
+  (column, oblique) or eq. 25 reconstructed (line), dh/dt = -lambda_z (h - (h_leader + dh)).
+- Obstacles: whatever the caller passes (fixed obstacles and the other airships). The own leader
+  is added as a repeller only when closer than ``leader_avoid_ratio`` * l_d or when it flies
+  toward the follower (|psi_j - gamma| > 90 deg, the follower is ahead of it), so it does not push
+  the follower off its formation place but a collision with it is still avoided.
+- ``leader_or_target = None`` holds the current heading and speed (obstacles still repel): the
+  lead without a target, a follower that has lost its leader.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any, Optional, Union
+
+from autopilot.dynamics import altitude as alt
+from autopilot.dynamics import heading as hd
+from autopilot.dynamics import speed as sp
+from autopilot.dynamics.timescales import DEFAULT_SEPARATION, DEFAULT_STEP_RATIO, check_timescales
+from autopilot.formation import FormationMatrix, FormationRow
+
+
+class ParameterError(ValueError):
+    """A controller parameter is invalid; ``parameter`` names it."""
+
+    def __init__(self, parameter: str, detail: str) -> None:
+        self.parameter = parameter
+        super().__init__(f"{parameter}: {detail}")
+
+
+def _vec(name: str, value: Sequence[float], n: int = 3) -> tuple[float, ...]:
+    try:
+        out = tuple(map(float, value))
+    except (TypeError, ValueError):
+        raise ParameterError(name, f"{value!r} is not a sequence of {n} numbers") from None
+    if len(out) != n or not math.isfinite(sum(out)):
+        raise ParameterError(name, f"{value!r} is not {n} finite numbers")
+    return out
+
+
+def _finite(name: str, value: float) -> float:
+    try:
+        out = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, f"{value!r} is not a number") from None
+    if not math.isfinite(out):
+        raise ParameterError(name, f"{value!r} is not finite")
+    return out
+
+
+@dataclass(frozen=True)
+class OwnState:
+    """The airship's own measured state: position p_ned_m (m, NED), heading psi_rad (rad, clockwise
+    from north), forward body speed u_mps (m/s), altitude h_up_m (m, up)."""
+
+    p_ned_m: tuple[float, float, float]
+    psi_rad: float
+    u_mps: float
+    h_up_m: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "p_ned_m", _vec("OwnState.p_ned_m", self.p_ned_m))
+        for name in ("psi_rad", "u_mps", "h_up_m"):
+            object.__setattr__(self, name, _finite(f"OwnState.{name}", getattr(self, name)))
+
+
+@dataclass(frozen=True)
+class LeaderState:
+    """The leader as the follower knows it: position p_ned_m (m, NED), heading psi_rad (rad),
+    ground velocity v_ned_mps (m/s, NED; its horizontal norm is the leader speed v_j), altitude
+    h_up_m (m, up)."""
+
+    p_ned_m: tuple[float, float, float]
+    psi_rad: float
+    v_ned_mps: tuple[float, float, float]
+    h_up_m: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "p_ned_m", _vec("LeaderState.p_ned_m", self.p_ned_m))
+        object.__setattr__(self, "v_ned_mps", _vec("LeaderState.v_ned_mps", self.v_ned_mps))
+        for name in ("psi_rad", "h_up_m"):
+            object.__setattr__(self, name, _finite(f"LeaderState.{name}", getattr(self, name)))
+
+    @property
+    def speed_mps(self) -> float:
+        """Horizontal ground speed (m/s): v_j of eqs. 18 and 25."""
+        return math.hypot(self.v_ned_mps[0], self.v_ned_mps[1])
+
+
+@dataclass(frozen=True)
+class Target:
+    """The lead's target point p_ned_m (m, NED); only its horizontal position is used (the lead's
+    altitude comes from its formation row)."""
+
+    p_ned_m: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "p_ned_m", _vec("Target.p_ned_m", self.p_ned_m))
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A round obstacle (radius_m, m) given either by its centre p_ned_m (m, NED) or as seen by a
+    sensor: bearing_rad relative to the own heading (rad, clockwise = to the right) and horizontal
+    distance_m (m) to its centre. Use the classmethods ``at`` and ``seen``."""
+
+    radius_m: float
+    p_ned_m: Optional[tuple[float, float, float]] = None
+    bearing_rad: Optional[float] = None
+    distance_m: Optional[float] = None
+
+    def __post_init__(self) -> None:
+        r = _finite("Obstacle.radius_m", self.radius_m)
+        if r < 0.0:
+            raise ParameterError("Obstacle.radius_m", f"{r} < 0")
+        object.__setattr__(self, "radius_m", r)
+        by_position = self.p_ned_m is not None
+        by_sensor = self.bearing_rad is not None or self.distance_m is not None
+        if by_position == by_sensor:
+            raise ParameterError("Obstacle", "give either p_ned_m or bearing_rad + distance_m")
+        if by_position:
+            object.__setattr__(self, "p_ned_m", _vec("Obstacle.p_ned_m", self.p_ned_m))  # type: ignore[arg-type]
+        else:
+            if self.bearing_rad is None or self.distance_m is None:
+                raise ParameterError("Obstacle", "a sensed obstacle needs both bearing_rad and distance_m")
+            object.__setattr__(self, "bearing_rad", _finite("Obstacle.bearing_rad", self.bearing_rad))
+            d = _finite("Obstacle.distance_m", self.distance_m)
+            if d < 0.0:
+                raise ParameterError("Obstacle.distance_m", f"{d} < 0")
+            object.__setattr__(self, "distance_m", d)
+
+    @classmethod
+    def at(cls, p_ned_m: Sequence[float], radius_m: float) -> Obstacle:
+        """Obstacle with its centre at p_ned_m (m, NED)."""
+        return cls(radius_m=radius_m, p_ned_m=tuple(p_ned_m))  # type: ignore[arg-type]
+
+    @classmethod
+    def seen(cls, bearing_rad: float, distance_m: float, radius_m: float) -> Obstacle:
+        """Obstacle seen at bearing_rad from the own heading (rad, clockwise) and distance_m (m)."""
+        return cls(radius_m=radius_m, bearing_rad=bearing_rad, distance_m=distance_m)
+
+    def direction_and_distance(self, own: OwnState) -> tuple[float, float]:
+        """(psi_obs, d_centre): world direction (rad, NED) and horizontal distance (m) to the centre."""
+        if self.p_ned_m is not None:
+            return hd.bearing(own.p_ned_m, self.p_ned_m), hd.horizontal_distance(own.p_ned_m, self.p_ned_m)
+        return hd.wrap(own.psi_rad + self.bearing_rad), self.distance_m  # type: ignore[operator,return-value]
+
+
+@dataclass(frozen=True)
+class FormationReferences:
+    """What the controller asks of the vehicle: heading psi_d_rad (rad, NED), forward speed u_d_mps
+    (m/s), altitude h_d_up_m (m, up), and feed-forward rates r_ff_radps = d psi_d/dt (rad/s,
+    without the noise), u_dot_ff_mps2 = dv/dt (m/s^2), h_dot_ff_mps = d h_d/dt (m/s). Maps 1:1 onto
+    airship_sitl.control.references.HeadingSpeedAltitude."""
+
+    psi_d_rad: float
+    u_d_mps: float
+    h_d_up_m: float
+    r_ff_radps: float
+    h_dot_ff_mps: float
+    u_dot_ff_mps2: float = 0.0
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Parameters of the attractor dynamics (note section 5; airship values are the note's
+    suggestions, tuned so the time-scale rules hold with margin 2 and dt = 0.1 s). Rates in 1/s,
+    times in s, distances in m, speeds in m/s, angles in rad.
+
+    dt_s: largest integration step; longer ``step`` calls are split into sub-steps.
+    lambda_tar: lead target attractor strength (tau_tar = 12.5 s).
+    lambda_col, lambda_obl: column / oblique (and line) attractor strengths (tau = 4 s; oblique
+        relaxes at lambda_obl/sqrt(2) at l = l_d).
+    mu_per_l_d: oblique distance scale mu = mu_per_l_d * l_d (eq. 22; note: mu ~ 0.1 l_d).
+    beta1: lambda_obs,max, repeller strength at contact (tau_obs,min = 2 s).
+    beta2_m: decay length of repeller strength with clearance (IECON eq. 2).
+    obstacle_range_m: d_max, repellers beyond this clearance are off.
+    r_airship_m: own hull half-width, added to obstacle clearance and width (IECON eq. 3).
+    obstacle_margin_m: extra safety margin added to r_airship_m for repellers; without it the
+        target attractor opens gaps narrower than the airship (see tests and docs).
+    noise_q_rad2ps: heading noise intensity Q (rad^2/s); per step the state moves sqrt(Q dt) xi.
+    r_max_radps: limit on d psi_d/dt.
+    heading_leash_rad: psi_d is kept within this angle of the measured heading, so the reference
+        does not run away from an airship that turns slower than the dynamics.
+    leader_avoid_ratio: the own leader repels when closer than this fraction of l_d (and whenever
+        it flies toward the follower).
+    c_v_obs, c_v_tar, c_v_form: path-speed relaxation rates of the obstacle, target and formation
+        regimes (IECON eq. 9).
+    sigma_v_mps: Gaussian window of the speed terms; None = plain linear relaxation (note 2.3).
+    alpha_sharpness: c of alpha = atan(c U / U_scale)/pi.
+    t2c_obs_s, t2c_tar_s: times to contact for V_obs = d/T2c and V_tar = (d - d_stop)/T2c.
+    t2c_form_s: T2c of the follower speed law (eq. 18).
+    k_v: line-formation acceleration gain K_v (eq. 25); needs K_v <= v_max/v_cruise - 1.
+    v_min_mps, v_max_mps: airship speed limits; v_cruise_mps: the lead's top speed, below v_max so
+        followers can catch up.
+    lambda_z: altitude attractor strength (eq. 16); h_dot_max_mps: limit on d h_d/dt.
+    separation, step_ratio: minimum ratios of the time-scale rules (dynamics.timescales).
+    """
+
+    dt_s: float = 0.1
+    lambda_tar: float = 0.08
+    lambda_col: float = 0.25
+    lambda_obl: float = 0.25
+    mu_per_l_d: float = 0.1
+    beta1: float = 0.5
+    beta2_m: float = 30.0
+    obstacle_range_m: float = 100.0
+    r_airship_m: float = 5.0
+    obstacle_margin_m: float = 3.0
+    noise_q_rad2ps: float = 1e-4
+    r_max_radps: float = 0.2
+    heading_leash_rad: float = math.radians(45.0)
+    leader_avoid_ratio: float = 0.5
+    c_v_obs: float = 2.0
+    c_v_tar: float = 0.4
+    c_v_form: float = 1.0
+    sigma_v_mps: Optional[float] = None
+    alpha_sharpness: float = 100.0
+    t2c_obs_s: float = 10.0
+    t2c_tar_s: float = 40.0
+    t2c_form_s: float = 20.0
+    k_v: float = 1.0
+    v_min_mps: float = 0.0
+    v_max_mps: float = 8.0
+    v_cruise_mps: float = 4.0
+    lambda_z: float = 0.1
+    h_dot_max_mps: float = 2.0
+    separation: float = DEFAULT_SEPARATION
+    step_ratio: float = DEFAULT_STEP_RATIO
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "sigma_v_mps" and value is None:
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ParameterError(f.name, f"{value!r} is not a finite number")
+        positive = [f.name for f in fields(self) if f.name not in ("v_min_mps", "noise_q_rad2ps", "obstacle_margin_m", "k_v", "sigma_v_mps")]
+        for name in positive:
+            if getattr(self, name) <= 0.0:
+                raise ParameterError(name, f"{getattr(self, name)!r} must be > 0")
+        for name in ("v_min_mps", "noise_q_rad2ps", "obstacle_margin_m", "k_v"):
+            if getattr(self, name) < 0.0:
+                raise ParameterError(name, f"{getattr(self, name)!r} must be >= 0")
+        if self.sigma_v_mps is not None and self.sigma_v_mps <= 0.0:
+            raise ParameterError("sigma_v_mps", f"{self.sigma_v_mps!r} must be > 0 or None")
+        if not self.v_min_mps < self.v_cruise_mps <= self.v_max_mps:
+            raise ParameterError("v_cruise_mps", f"need v_min_mps < v_cruise_mps <= v_max_mps, got "
+                                 f"{self.v_min_mps} < {self.v_cruise_mps} <= {self.v_max_mps}")
+        if self.v_cruise_mps * (1.0 + self.k_v) > self.v_max_mps * (1.0 + 1e-9):
+            raise ParameterError("k_v", f"line speed v_cruise (1 + K_v) = {self.v_cruise_mps * (1 + self.k_v):.6g} "
+                                 f"exceeds v_max_mps = {self.v_max_mps} (need K_v <= v_max/v_cruise - 1)")
+        if self.heading_leash_rad > math.pi:
+            raise ParameterError("heading_leash_rad", f"{self.heading_leash_rad} > pi")
+        check_timescales(
+            dt_s=self.dt_s, lambda_obs=self.beta1, lambda_col=self.lambda_col, lambda_obl=self.lambda_obl,
+            lambda_tar=self.lambda_tar, c_v_obs=self.c_v_obs, c_v_form=self.c_v_form, c_v_tar=self.c_v_tar,
+            lambda_z=self.lambda_z, t2c_obs_s=self.t2c_obs_s, t2c_form_s=self.t2c_form_s,
+            t2c_tar_s=self.t2c_tar_s, separation=self.separation, step_ratio=self.step_ratio,
+        )
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> ControllerParams:
+        """From a YAML mapping. Angles may be given in degrees with a ``_deg`` suffix instead of
+        ``_rad`` (heading_leash_deg). Unknown keys raise ParameterError naming them; rule
+        violations raise ParameterError or TimescaleError naming the parameter."""
+        names = {f.name for f in fields(cls)}
+        kwargs: dict[str, Any] = {}
+        for key, value in values.items():
+            if not isinstance(key, str):
+                raise ParameterError(str(key), "parameter names are strings")
+            if key.endswith("_deg") and key[:-4] + "_rad" in names:
+                name = key[:-4] + "_rad"
+                if name in values:
+                    raise ParameterError(key, f"give either {key} or {name}")
+                try:
+                    kwargs[name] = math.radians(float(value))
+                except (TypeError, ValueError):
+                    raise ParameterError(key, f"{value!r} is not a number") from None
+            elif key in names:
+                kwargs[key] = value
+            else:
+                raise ParameterError(key, f"unknown parameter; known: {sorted(names)}")
+        return cls(**kwargs)
+
+
+@dataclass
+class ControllerState:
+    """The behavioural variables (eq. 15): psi_d_rad (rad), v_mps (m/s), h_d_up_m (m, up)."""
+
+    psi_d_rad: float
+    v_mps: float
+    h_d_up_m: float
+
+
+LeaderOrTarget = Union[LeaderState, Target, None]
+
+
+@dataclass
+class FormationController:
+    """Attractor-dynamics formation controller of one airship.
+
+    ``row`` is this airship's formation-matrix row (lead: leader 0, l_d_m = stop distance, dh_m =
+    formation altitude). The dynamical state starts from the first measured OwnState and
+    survives ``set_row`` (formation switches are continuous)."""
+
+    row: FormationRow
+    params: ControllerParams = field(default_factory=ControllerParams)
+    airship_id: Optional[int] = None
+    _state: Optional[ControllerState] = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.row.validate(self.airship_id if self.airship_id is not None else -1)
+
+    @classmethod
+    def for_airship(cls, matrix: FormationMatrix, airship_id: int,
+                    params: Optional[ControllerParams] = None) -> FormationController:
+        """Controller for airship_id with its row of the formation matrix."""
+        return cls(matrix.row(airship_id), params or ControllerParams(), airship_id)
+
+    @property
+    def state(self) -> Optional[ControllerState]:
+        """A copy of the dynamical state (None before the first step)."""
+        if self._state is None:
+            return None
+        return ControllerState(self._state.psi_d_rad, self._state.v_mps, self._state.h_d_up_m)
+
+    def set_row(self, row: FormationRow) -> None:
+        """Switch formation (new row); the dynamical state is kept."""
+        row.validate(self.airship_id if self.airship_id is not None else -1)
+        self.row = row
+
+    def reset(self) -> None:
+        """Forget the dynamical state; the next step starts from the measured state."""
+        self._state = None
+
+    def step(self, dt_s: float, own: OwnState, leader_or_target: LeaderOrTarget,
+             obstacles: Sequence[Obstacle] = (), noise: float = 0.0) -> FormationReferences:
+        """Advance the dynamics by dt_s (s, sim time) and return the references.
+
+        own: measured own state. leader_or_target: a Target for the lead, the leader's LeaderState
+        for a follower, or None (hold heading and speed). obstacles: fixed obstacles and the other
+        airships. noise: a standard-normal sample for the heading's stochastic force (0 for a
+        deterministic step)."""
+        if isinstance(dt_s, bool) or not isinstance(dt_s, (int, float)) or not math.isfinite(dt_s) or dt_s <= 0.0:
+            raise ParameterError("dt_s", f"{dt_s!r} must be a finite number > 0")
+        if self.row.is_lead and isinstance(leader_or_target, LeaderState):
+            raise TypeError("the lead airship is given a LeaderState; it needs a Target (or None)")
+        if not self.row.is_lead and isinstance(leader_or_target, Target):
+            raise TypeError("a follower is given a Target; it needs its leader's LeaderState (or None)")
+        p = self.params
+        if self._state is None:
+            self._state = ControllerState(own.psi_rad, sp.clip_speed(own.u_mps, p.v_min_mps, p.v_max_mps), own.h_up_m)
+        s = self._state
+
+        repellers = self._repellers(own, leader_or_target, obstacles)
+        d_obs = min((r.d_m for r in repellers), default=math.inf)
+
+        n_sub = max(1, math.ceil(dt_s / p.dt_s - 1e-9))
+        h = dt_s / n_sub
+        r_ff = v_dot = h_dot = 0.0
+        for _ in range(n_sub):
+            goal = self._goal(own, leader_or_target, s)
+            r_ff = goal.heading_rate + hd.f_obs_sum(s.psi_d_rad, repellers)
+            r_ff = max(-p.r_max_radps, min(p.r_max_radps, r_ff))
+            alpha = sp.speed_switch(hd.obstacle_potential(s.psi_d_rad, repellers),
+                                    hd.obstacle_potential_scale(repellers), p.alpha_sharpness)
+            v_obs = sp.obstacle_speed(d_obs, p.t2c_obs_s, goal.speed_mps) if repellers else goal.speed_mps
+            v_dot = sp.speed_rate(s.v_mps, v_obs, goal.speed_mps, alpha, p.c_v_obs, goal.c_v, p.sigma_v_mps)
+            h_dot = max(-p.h_dot_max_mps, min(p.h_dot_max_mps, goal.altitude_rate(s.h_d_up_m)))
+            s.psi_d_rad = hd.wrap(s.psi_d_rad + h * r_ff)
+            s.v_mps = sp.clip_speed(s.v_mps + h * v_dot, p.v_min_mps, p.v_max_mps)
+            s.h_d_up_m += h * h_dot
+        if noise != 0.0 and p.noise_q_rad2ps > 0.0:
+            s.psi_d_rad = hd.wrap(s.psi_d_rad + hd.noise_increment(float(noise), p.noise_q_rad2ps, dt_s))
+        lead_angle = hd.wrap(s.psi_d_rad - own.psi_rad)
+        if abs(lead_angle) > p.heading_leash_rad:
+            s.psi_d_rad = hd.wrap(own.psi_rad + math.copysign(p.heading_leash_rad, lead_angle))
+        return FormationReferences(psi_d_rad=s.psi_d_rad, u_d_mps=s.v_mps, h_d_up_m=s.h_d_up_m,
+                                   r_ff_radps=r_ff, h_dot_ff_mps=h_dot, u_dot_ff_mps2=v_dot)
+
+    # -- internals ------------------------------------------------------------------------------
+
+    def _repellers(self, own: OwnState, leader_or_target: LeaderOrTarget,
+                   obstacles: Sequence[Obstacle]) -> list[hd.Repeller]:
+        p = self.params
+        r_eff = p.r_airship_m + p.obstacle_margin_m
+        reps = []
+        for obstacle in obstacles:
+            psi_obs, d_c = obstacle.direction_and_distance(own)
+            rep = hd.obstacle_repeller(psi_obs, d_c, obstacle.radius_m, r_eff, p.beta1, p.beta2_m, p.obstacle_range_m)
+            if rep.lambda_obs > 0.0:
+                reps.append(rep)
+        if isinstance(leader_or_target, LeaderState):
+            l = hd.horizontal_distance(own.p_ned_m, leader_or_target.p_ned_m)
+            gamma = hd.bearing(own.p_ned_m, leader_or_target.p_ned_m)
+            # In formation the leader flies away from its follower (|psi_j - gamma| <= 90 deg);
+            # a leader coming at the follower, or one too close, is an obstacle.
+            approaching = math.cos(leader_or_target.psi_rad - gamma) < 0.0 and leader_or_target.speed_mps > 0.0
+            if approaching or l < p.leader_avoid_ratio * self.row.l_d_m:
+                rep = hd.obstacle_repeller(gamma, l, p.r_airship_m,
+                                           r_eff, p.beta1, p.beta2_m, p.obstacle_range_m)
+                if rep.lambda_obs > 0.0:
+                    reps.append(rep)
+        return reps
+
+    def _goal(self, own: OwnState, leader_or_target: LeaderOrTarget, s: ControllerState) -> _Goal:
+        p, row = self.params, self.row
+        if isinstance(leader_or_target, Target):
+            psi_tar = hd.bearing(own.p_ned_m, leader_or_target.p_ned_m)
+            d_tar = hd.horizontal_distance(own.p_ned_m, leader_or_target.p_ned_m)
+            return _Goal(hd.f_tar(s.psi_d_rad, psi_tar, p.lambda_tar),
+                         sp.target_speed(d_tar, row.l_d_m, p.t2c_tar_s, p.v_cruise_mps), p.c_v_tar,
+                         lambda h: alt.lead_altitude_rate(h, row.dh_m, p.lambda_z))
+        if isinstance(leader_or_target, LeaderState):
+            leader = leader_or_target
+            gamma = hd.bearing(own.p_ned_m, leader.p_ned_m)
+            l = hd.horizontal_distance(own.p_ned_m, leader.p_ned_m)
+            rate = hd.f_formation(s.psi_d_rad, gamma, l, row.l_d_m, row.dgamma_d_rad,
+                                  p.lambda_col, p.lambda_obl, p.mu_per_l_d * row.l_d_m)
+            if row.kind == "line":
+                v_form = sp.line_speed(leader.speed_mps, gamma, leader.psi_rad, p.k_v)
+            else:
+                v_form = sp.follower_speed(leader.speed_mps, l, row.l_d_m, gamma, leader.psi_rad,
+                                           row.dgamma_d_rad, p.t2c_form_s)
+            v_form = sp.clip_speed(v_form, p.v_min_mps, p.v_max_mps)
+            return _Goal(rate, v_form, p.c_v_form,
+                         lambda h: alt.follower_altitude_rate(h, leader.h_up_m, row.dh_m, p.lambda_z))
+        hold_h = s.h_d_up_m
+        c_v = p.c_v_tar if row.is_lead else p.c_v_form
+        return _Goal(0.0, s.v_mps, c_v, lambda h: -p.lambda_z * (h - hold_h))
+
+
+@dataclass(frozen=True)
+class _Goal:
+    """Formation/target part of the dynamics at the current state: heading rate (rad/s), goal
+    speed (m/s) with its relaxation rate, altitude rate as a function of h_d."""
+
+    heading_rate: float
+    speed_mps: float
+    c_v: float
+    altitude_rate: Any
