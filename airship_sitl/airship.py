@@ -11,24 +11,17 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Optional, Protocol, Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
 from airship_sitl.control.lowlevel import LowLevelController, Measured
 from airship_sitl.control.references import Idle, Reference
+from airship_sitl.environment.protocols import BodyDisturbance, WindField
 from airship_sitl.physics import dynamics as dyn
 from airship_sitl.physics.gnc import Rquat, euler2q
 from airship_sitl.physics.params import AirshipModel, load_airship_model
 from airship_sitl.vehicle_api import ActuatorState, AirshipLimits, VehicleState
-
-
-class WindField(Protocol):
-    def wind_ned(self, p_ned_m: np.ndarray, t_s: float) -> np.ndarray: ...
-
-
-class BodyDisturbance(Protocol):
-    def tau_body(self, t_s: float, R_ned_body: np.ndarray, v_body_rel_mps: np.ndarray) -> np.ndarray: ...
 
 
 _ZERO3 = np.zeros(3)
@@ -122,7 +115,8 @@ class Airship:
         if self.disturbance is not None:
             o = self._obs
             R = Rquat(self.x[dyn.IX_Q:dyn.IX_Q + 4])
-            tau_d = np.asarray(self.disturbance.tau_body(self.t_s, R, o[dyn.O_VREL:dyn.O_VREL + 3]), dtype=float)
+            tau_d = np.asarray(self.disturbance.tau_body(self.t_s, R, o[dyn.O_VREL:dyn.O_VREL + 3],
+                                                        o[dyn.O_P:dyn.O_P + 3]), dtype=float)
         else:
             tau_d = _ZERO6
         v_before = self._obs[dyn.O_V:dyn.O_V + 3]
