@@ -495,3 +495,40 @@ def load_scenario(path: str | Path, *, airships_dir: str | Path | None = None) -
         raise ScenarioError(exc.path, exc.issues) from None
     scenario._source = Path(path)
     return scenario
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m airship_swarm.scenario check FILE...`` validates scenario files (exit 1 on the
+    first bad one, errors on stderr); ``export-mission SCENARIO OUT`` writes the lead's mission as
+    YAML, .plan or WPL 110 (by OUT's suffix)."""
+    import argparse
+    import sys
+
+    from ground_station.mission_files import write_mission
+
+    parser = argparse.ArgumentParser(prog="python -m airship_swarm.scenario")
+    sub = parser.add_subparsers(dest="cmd", required=True)
+    check = sub.add_parser("check", help="validate scenario files")
+    check.add_argument("files", nargs="+", type=Path)
+    export = sub.add_parser("export-mission", help="write the lead's mission to a file")
+    export.add_argument("scenario", type=Path)
+    export.add_argument("out", type=Path)
+    args = parser.parse_args(argv)
+    try:
+        if args.cmd == "check":
+            for f in args.files:
+                s = load_scenario(f)
+                print(f"{f}: ok: {len(s.airships)} airships, formations "
+                      f"{', '.join(s.formation_names)}, {len(s.mission_plan().items)} mission items")
+        else:
+            s = load_scenario(args.scenario)
+            write_mission(args.out, s.mission_plan(), s.formation_names)
+            print(f"{args.out}: {len(s.mission_plan().items)} mission items")
+    except ConfigFileError as exc:
+        print(exc, file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
