@@ -68,17 +68,32 @@ def _finite(name: str, value: float) -> float:
 @dataclass(frozen=True)
 class OwnState:
     """The airship's own measured state: position p_ned_m (m, NED), heading psi_rad (rad, clockwise
-    from north), forward body speed u_mps (m/s), altitude h_up_m (m, up)."""
+    from north), forward speed u_mps (m/s, the quantity the speed reference u_d commands),
+    altitude h_up_m (m, up), and optionally the ground velocity v_ned_mps (m/s, NED).
+
+    With v_ned_mps the follower speed laws subtract the drift v_ned - u (cos psi, sin psi) (wind,
+    sideslip) from what they ask of u, so a formation in wind keeps its distance; without it the
+    drift is taken as zero."""
 
     p_ned_m: tuple[float, float, float]
     psi_rad: float
     u_mps: float
     h_up_m: float
+    v_ned_mps: Optional[tuple[float, float, float]] = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "p_ned_m", _vec("OwnState.p_ned_m", self.p_ned_m))
         for name in ("psi_rad", "u_mps", "h_up_m"):
             object.__setattr__(self, name, _finite(f"OwnState.{name}", getattr(self, name)))
+        if self.v_ned_mps is not None:
+            object.__setattr__(self, "v_ned_mps", _vec("OwnState.v_ned_mps", self.v_ned_mps))
+
+    def drift_ne_mps(self) -> tuple[float, float]:
+        """Horizontal ground velocity not produced by u along the heading (m/s, north, east)."""
+        if self.v_ned_mps is None:
+            return 0.0, 0.0
+        return (self.v_ned_mps[0] - self.u_mps * math.cos(self.psi_rad),
+                self.v_ned_mps[1] - self.u_mps * math.sin(self.psi_rad))
 
 
 @dataclass(frozen=True)
@@ -435,11 +450,18 @@ class FormationController:
             l = hd.horizontal_distance(own.p_ned_m, leader.p_ned_m)
             rate = hd.f_formation(s.psi_d_rad, gamma, l, row.l_d_m, row.dgamma_d_rad,
                                   p.lambda_col, p.lambda_obl, p.mu_per_l_d * row.l_d_m)
+            v_n, v_e = leader.v_ned_mps[0], leader.v_ned_mps[1]
+            w_n, w_e = own.drift_ne_mps()
             if row.kind == "line":
-                v_form = sp.line_speed(leader.speed_mps, gamma, leader.psi_rad, p.k_v)
+                # Along-track ground speeds on the leader's axis (the formation is fixed to its heading).
+                c, s_ = math.cos(leader.psi_rad), math.sin(leader.psi_rad)
+                v_form = (sp.line_speed(v_n * c + v_e * s_, gamma, leader.psi_rad, p.k_v)
+                          - (w_n * c + w_e * s_))
             else:
-                v_form = sp.follower_speed(leader.speed_mps, l, row.l_d_m, gamma, leader.psi_rad,
-                                           row.dgamma_d_rad, p.t2c_form_s)
+                course_j = math.atan2(v_e, v_n) if leader.speed_mps > 0.0 else leader.psi_rad
+                v_form = sp.follower_speed(leader.speed_mps, l, row.l_d_m, gamma, course_j,
+                                           row.dgamma_d_rad, p.t2c_form_s,
+                                           w_n * math.cos(gamma) + w_e * math.sin(gamma))
             v_form = sp.clip_speed(v_form, p.v_min_mps, p.v_max_mps)
             return _Goal(rate, v_form, p.c_v_form,
                          lambda h: alt.follower_altitude_rate(h, leader.h_up_m, row.dh_m, p.lambda_z))

@@ -76,10 +76,15 @@ def speed_rate(v_mps: float, v_obs_mps: float, v_goal_mps: float, alpha: float,
 
 
 def follower_speed(v_j_mps: float, l_m: float, l_d_m: float, gamma: float, psi_j: float,
-                   dgamma_d: float, t2c_s: float) -> float:
+                   dgamma_d: float, t2c_s: float, v_drift_gamma_mps: float = 0.0) -> float:
     """Desired follower speed in column and oblique (eq. 18 corrected; note 3.3, 3.4, 4 item 5), m/s:
 
-        v_d = [ v_j cos(psi_j - gamma) + (l - l_d) / T2c ] / cos(dgamma_d)
+        v_d = [ v_j cos(psi_j - gamma) - w_gamma + (l - l_d) / T2c ] / cos(dgamma_d)
+
+    psi_j is the direction of the leader's velocity (its course; its heading when there is no
+    wind). w_gamma (v_drift_gamma_mps) is the part of the follower's own ground velocity along
+    gamma that its speed command does not produce (wind drift when v is an airspeed); 0 without
+    wind or when unknown.
 
     One continuous law for every l. The printed else-branch (-v_j - ...) jumps from +v_j to -v_j at
     l = l_d and is dropped. The form follows from the range rate
@@ -89,7 +94,7 @@ def follower_speed(v_j_mps: float, l_m: float, l_d_m: float, gamma: float, psi_j
     gives v_j at l = l_d. The leader's radial motion (cos(psi_j - gamma)) is fed forward, so a
     turning leader leaves no steady distance error. Valid for |dgamma_d| < pi/2 (the formation
     matrix allows <= 75 deg); not clipped (see clip_speed)."""
-    return (v_j_mps * math.cos(psi_j - gamma) + (l_m - l_d_m) / t2c_s) / math.cos(dgamma_d)
+    return (v_j_mps * math.cos(psi_j - gamma) - v_drift_gamma_mps + (l_m - l_d_m) / t2c_s) / math.cos(dgamma_d)
 
 
 def line_speed(v_j_mps: float, gamma: float, psi_j: float, k_v: float) -> float:

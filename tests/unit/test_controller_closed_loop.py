@@ -34,16 +34,22 @@ class Unicycle:
     psi: float
     u: float
     h: float
+    wind_ne: tuple[float, float] = (0.0, 0.0)
+    report_velocity: bool = False
+
+    def v_ned(self) -> tuple[float, float, float]:
+        return (self.u * math.cos(self.psi) + self.wind_ne[0], self.u * math.sin(self.psi) + self.wind_ne[1], 0.0)
 
     def own(self) -> OwnState:
-        return OwnState((self.n, self.e, -self.h), self.psi, self.u, self.h)
+        return OwnState((self.n, self.e, -self.h), self.psi, self.u, self.h,
+                        self.v_ned() if self.report_velocity else None)
 
     def follow(self, ref: FormationReferences, dt: float) -> None:
         self.psi = wrap(self.psi + dt * (ref.r_ff_radps + wrap(ref.psi_d_rad - self.psi) / TAU_PSI))
         self.u += dt * (ref.u_d_mps - self.u) / TAU_U
         self.h += dt * (ref.h_dot_ff_mps + (ref.h_d_up_m - self.h) / TAU_H)
-        self.n += dt * self.u * math.cos(self.psi)
-        self.e += dt * self.u * math.sin(self.psi)
+        self.n += dt * (self.u * math.cos(self.psi) + self.wind_ne[0])
+        self.e += dt * (self.u * math.sin(self.psi) + self.wind_ne[1])
 
 
 @dataclass
@@ -56,15 +62,17 @@ class ScriptedLeader:
     v: float
     omega: float
     h: float = 100.0
+    wind_ne: tuple[float, float] = (0.0, 0.0)
 
     def state(self) -> LeaderState:
         return LeaderState((self.n, self.e, -self.h), self.psi,
-                           (self.v * math.cos(self.psi), self.v * math.sin(self.psi), 0.0), self.h)
+                           (self.v * math.cos(self.psi) + self.wind_ne[0],
+                            self.v * math.sin(self.psi) + self.wind_ne[1], 0.0), self.h)
 
     def advance(self, dt: float) -> None:
         self.psi = wrap(self.psi + dt * self.omega)
-        self.n += dt * self.v * math.cos(self.psi)
-        self.e += dt * self.v * math.sin(self.psi)
+        self.n += dt * (self.v * math.cos(self.psi) + self.wind_ne[0])
+        self.e += dt * (self.v * math.sin(self.psi) + self.wind_ne[1])
 
 
 def formation_errors(f: Unicycle, lead: ScriptedLeader, l_d: float, dgamma: float) -> tuple[float, float, float]:
@@ -76,16 +84,17 @@ def formation_errors(f: Unicycle, lead: ScriptedLeader, l_d: float, dgamma: floa
     return abs(l - l_d) / l_d, math.degrees(abs(wrap(gamma - lead.psi + dgamma))), right
 
 
-def fly_follower(dgamma_deg: float, omega: float, t_end: float = 160.0, t_settle: float = 120.0,
+def fly_follower(dgamma_deg: float, omega: float, t_end: float = 140.0, t_settle: float = 100.0,
                  l_d: float = 30.0, dh: float = 0.0, noise_seed: int | None = None,
-                 start: tuple[float, float, float] = (1.3, 20.0, 20.0)) -> dict[str, float]:
+                 start: tuple[float, float, float] = (1.3, 20.0, 20.0),
+                 wind_ne: tuple[float, float] = (0.0, 0.0), report_velocity: bool = False) -> dict[str, float]:
     """Fly one follower behind a scripted leader; start it at start[0] * l_d, start[1] deg off its
     place's bearing, heading start[2] deg off the leader's. Returns the worst errors after t_settle."""
     dg = math.radians(dgamma_deg)
-    lead = ScriptedLeader(0.0, 0.0, math.radians(30.0), 4.0, omega)
+    lead = ScriptedLeader(0.0, 0.0, math.radians(30.0), 4.0, omega, wind_ne=wind_ne)
     place = lead.psi - dg + math.radians(start[1])
     f = Unicycle(-start[0] * l_d * math.cos(place), -start[0] * l_d * math.sin(place),
-                 lead.psi + math.radians(start[2]), 4.0, 90.0)
+                 lead.psi + math.radians(start[2]), 4.0, 90.0, wind_ne, report_velocity)
     ctl = FormationController(FormationRow(1, l_d, dg, dh), airship_id=2)
     rng = random.Random(noise_seed)
     worst = {"dist": 0.0, "bearing_deg": 0.0, "right_min": math.inf, "right_max": -math.inf, "dh_err": 0.0}
@@ -132,6 +141,18 @@ def test_v_arms_hold_their_place_on_the_inside_and_the_outside_of_a_turn(turn: f
     for dg in (30.0, -30.0):
         worst = fly_follower(dg, turn, start=(0.8, -15.0, -10.0))
         assert worst["dist"] < 0.05 and worst["bearing_deg"] < 5.0, (dg, worst)
+
+
+@pytest.mark.parametrize("dgamma_deg", [0.0, 45.0, -90.0])
+def test_in_wind_the_follower_keeps_its_place_when_it_reports_its_ground_velocity(dgamma_deg: float) -> None:
+    worst = fly_follower(dgamma_deg, 0.0, wind_ne=(-2.0, 1.0), report_velocity=True)
+    assert worst["dist"] < 0.05 and worst["bearing_deg"] < 5.0, worst
+
+
+def test_in_wind_without_its_ground_velocity_the_follower_is_displaced() -> None:
+    """Why OwnState.v_ned_mps matters: a 2 m/s headwind component with u an airspeed."""
+    worst = fly_follower(0.0, 0.0, wind_ne=(-2.0, 1.0), report_velocity=False)
+    assert worst["dist"] > 0.5
 
 
 def test_follower_settles_dh_above_its_leader_with_noise_on() -> None:
