@@ -106,6 +106,8 @@ class AirshipSpec(_Strict):
     model: Path
     start: StartPose
 
+    _airship_model: Any = PrivateAttr(default=None)
+
     @field_validator("model")
     @classmethod
     def _resolve_model(cls, v: Path, info: ValidationInfo) -> Path:
@@ -114,6 +116,30 @@ class AirshipSpec(_Strict):
         if not p.is_file():
             raise ValueError(f"airship model file not found: {p}")
         return p.resolve()
+
+    @model_validator(mode="after")
+    def _read_model(self, info: ValidationInfo) -> AirshipSpec:
+        cache = (info.context or {}).setdefault("_model_cache", {})
+        if self.model not in cache:
+            # The schema only (not the derived matrices): a broken model file is reported when
+            # the scenario is checked, not when the airship process starts.
+            from airship_common.config import ConfigError, load_yaml_model
+            from airship_sitl.physics.params import AirshipModelCfg
+
+            try:
+                cache[self.model] = load_yaml_model(self.model, AirshipModelCfg)
+            except ConfigError as exc:
+                cache[self.model] = exc
+        got = cache[self.model]
+        if isinstance(got, Exception):
+            raise ConfigIssues([(("model",), f"invalid airship model: {got}")])
+        self._airship_model = got
+        return self
+
+    @property
+    def airship_model(self) -> Any:
+        """The model file's validated configuration (airship_sitl.physics.params.AirshipModelCfg)."""
+        return self._airship_model
 
 
 class MeanWindSpec(_Strict):
@@ -404,6 +430,18 @@ class Scenario(_Strict):
                     issues.append((("airships", i, "start"),
                                    f"{d:.1f} m from airships[{j}], closer than "
                                    f"success.min_separation_m = {self.success.min_separation_m:g}"))
+        lead = next((a for a in self.airships if a.id == self.formations[0].lead_id), None)
+        if lead is not None and lead.airship_model is not None:
+            u_max = lead.airship_model.control.limits.u_max_mps
+            speeds: list[tuple[Loc, float]] = []
+            if self.mission.cruise_speed_mps is not None:
+                speeds.append((("mission", "cruise_speed_mps"), self.mission.cruise_speed_mps))
+            speeds += [(("mission", "items", n, "speed_mps"), it.speed_mps)
+                       for n, it in enumerate(self.mission.items) if it.speed_mps is not None]
+            for loc, v in speeds:
+                if v > u_max:
+                    issues.append((loc, f"{v:g} m/s is above the lead's u_max_mps = {u_max:g} "
+                                        f"({lead.model.name}); its flight controller would reject it"))
         for n, it in enumerate(self.mission.items):
             wp = it.waypoint
             if wp is None or wp.north_m is None or wp.east_m is None:

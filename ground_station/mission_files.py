@@ -37,6 +37,7 @@ from pydantic import (
 )
 from pymavlink.dialects.v20 import common as _mav
 
+from airship_common.config import ConfigError
 from airship_common.mavlink_ids import MAV_CMD_FORMATION_SWITCH
 
 # ------------------------------------------------------------------------------------------------
@@ -62,9 +63,10 @@ class ConfigIssue:
         return f"{path}: {self.message}{where}"
 
 
-class ConfigFileError(ValueError):
+class ConfigFileError(ConfigError):
     """A configuration or mission file that cannot be used. ``str()`` gives one line per issue,
-    each starting with the file path."""
+    each starting with the file path. A ConfigError (airship_common.config), so one ``except``
+    catches bad scenario, mission and airship model files alike."""
 
     def __init__(self, path: str | Path, issues: Sequence[ConfigIssue]) -> None:
         self.path = str(path)

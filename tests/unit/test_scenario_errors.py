@@ -11,6 +11,8 @@ import yaml
 
 from airship_swarm.scenario import ScenarioError, load_scenario
 
+AS800 = Path(__file__).resolve().parents[2] / "configs" / "airships" / "as800.yaml"
+
 VALID: dict[str, Any] = {
     "name": "t",
     "seed": 1,
@@ -43,7 +45,7 @@ VALID: dict[str, Any] = {
 def models(tmp_path: Path) -> Path:
     d = tmp_path / "airships"
     d.mkdir()
-    (d / "ship.yaml").write_text("name: ship\n")
+    (d / "ship.yaml").write_text(AS800.read_text())
     return d
 
 
@@ -100,11 +102,22 @@ def test_missing_airship_model_file(tmp_path: Path, models: Path) -> None:
 def test_absolute_model_path_is_accepted(tmp_path: Path, models: Path) -> None:
     other = tmp_path / "elsewhere" / "blimp.yaml"
     other.parent.mkdir()
-    other.write_text("name: blimp\n")
+    other.write_text(AS800.read_text())
     p = _mutated(tmp_path, lambda d: d["airships"][0].update(model=str(other)))
     s = load_scenario(p, airships_dir=models)
     assert s.airships[0].model == other.resolve()
     assert s.airships[1].model == (models / "ship.yaml").resolve()
+
+
+def test_broken_airship_model_file(tmp_path: Path, models: Path) -> None:
+    (models / "broken.yaml").write_text(AS800.read_text().replace("length_m: 10.5", "length_m: -1"))
+    p = _mutated(tmp_path, lambda d: d["airships"][1].update(model="broken.yaml"))
+    _rejects(p, models, "airships[1].model: invalid airship model", "broken.yaml: hull.length_m")
+
+
+def test_mission_speed_above_the_lead_models_limit(tmp_path: Path, models: Path) -> None:
+    p = _mutated(tmp_path, lambda d: d["mission"]["items"].insert(1, {"speed_mps": 6.0}))
+    _rejects(p, models, "mission.items[1].speed_mps", "above the lead's u_max_mps = 4")
 
 
 def test_formation_leader_missing(tmp_path: Path, models: Path) -> None:
