@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
-from typing import Any, Optional, Union
+from typing import Any, NamedTuple, Optional, Union
 
 from autopilot.dynamics import altitude as alt
 from autopilot.dynamics import heading as hd
@@ -399,7 +399,7 @@ class FormationController:
                                     hd.obstacle_potential_scale(repellers), p.alpha_sharpness)
             v_obs = sp.obstacle_speed(d_obs, p.t2c_obs_s, goal.speed_mps) if repellers else goal.speed_mps
             v_dot = sp.speed_rate(s.v_mps, v_obs, goal.speed_mps, alpha, p.c_v_obs, goal.c_v, p.sigma_v_mps)
-            h_dot = max(-p.h_dot_max_mps, min(p.h_dot_max_mps, goal.altitude_rate(s.h_d_up_m)))
+            h_dot = max(-p.h_dot_max_mps, min(p.h_dot_max_mps, alt.lead_altitude_rate(s.h_d_up_m, goal.h_goal_up_m, p.lambda_z)))
             s.psi_d_rad = hd.wrap(s.psi_d_rad + h * r_ff)
             s.v_mps = sp.clip_speed(s.v_mps + h * v_dot, p.v_min_mps, p.v_max_mps)
             s.h_d_up_m += h * h_dot
@@ -442,8 +442,7 @@ class FormationController:
             psi_tar = hd.bearing(own.p_ned_m, leader_or_target.p_ned_m)
             d_tar = hd.horizontal_distance(own.p_ned_m, leader_or_target.p_ned_m)
             return _Goal(hd.f_tar(s.psi_d_rad, psi_tar, p.lambda_tar),
-                         sp.target_speed(d_tar, row.l_d_m, p.t2c_tar_s, p.v_cruise_mps), p.c_v_tar,
-                         lambda h: alt.lead_altitude_rate(h, row.dh_m, p.lambda_z))
+                         sp.target_speed(d_tar, row.l_d_m, p.t2c_tar_s, p.v_cruise_mps), p.c_v_tar, row.dh_m)
         if isinstance(leader_or_target, LeaderState):
             leader = leader_or_target
             gamma = hd.bearing(own.p_ned_m, leader.p_ned_m)
@@ -463,19 +462,18 @@ class FormationController:
                                            row.dgamma_d_rad, p.t2c_form_s,
                                            w_n * math.cos(gamma) + w_e * math.sin(gamma))
             v_form = sp.clip_speed(v_form, p.v_min_mps, p.v_max_mps)
-            return _Goal(rate, v_form, p.c_v_form,
-                         lambda h: alt.follower_altitude_rate(h, leader.h_up_m, row.dh_m, p.lambda_z))
-        hold_h = s.h_d_up_m
+            return _Goal(rate, v_form, p.c_v_form, alt.follower_altitude_attractor(leader.h_up_m, row.dh_m))
         c_v = p.c_v_tar if row.is_lead else p.c_v_form
-        return _Goal(0.0, s.v_mps, c_v, lambda h: -p.lambda_z * (h - hold_h))
+        return _Goal(0.0, s.v_mps, c_v, s.h_d_up_m)
 
 
-@dataclass(frozen=True)
-class _Goal:
+class _Goal(NamedTuple):
     """Formation/target part of the dynamics at the current state: heading rate (rad/s), goal
-    speed (m/s) with its relaxation rate, altitude rate as a function of h_d."""
+    speed (m/s) with its relaxation rate (1/s), altitude attractor (m, up): the formation altitude
+    for the lead (note 2.5), leader + dh for a follower (eq. 16 corrected), the current reference
+    when holding. Its dynamics -lambda_z (h - h_goal) is lead_altitude_rate / follower_altitude_rate."""
 
     heading_rate: float
     speed_mps: float
     c_v: float
-    altitude_rate: Any
+    h_goal_up_m: float

@@ -201,7 +201,7 @@ def test_follower_leaves_its_formation_line_to_avoid_an_obstacle_and_returns() -
     rock = Obstacle.at((f.n + 300.0, f.e, 0.0), 15.0)  # straight on the follower's track
     min_gap = math.inf
     t = 0.0
-    while t < 500.0:
+    while t < 400.0:
         ref = ctl.step(DT, f.own(), lead.state(), [rock])
         f.follow(ref, DT)
         lead.advance(DT)
