@@ -122,12 +122,24 @@ class LeaderState:
 @dataclass(frozen=True)
 class Target:
     """The lead's target point p_ned_m (m, NED); only its horizontal position is used (the lead's
-    altitude comes from its formation row)."""
+    altitude comes from its formation row).
+
+    final: the last target of the mission; the lead slows down and stops the row's distance short
+    of it. For an intermediate waypoint (final = False) it keeps cruising; switching to the next
+    waypoint is the caller's job. speed_mps: optional cap (m/s) below v_cruise_mps, e.g. from a
+    mission speed change."""
 
     p_ned_m: tuple[float, float, float]
+    final: bool = True
+    speed_mps: Optional[float] = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "p_ned_m", _vec("Target.p_ned_m", self.p_ned_m))
+        if self.speed_mps is not None:
+            v = _finite("Target.speed_mps", self.speed_mps)
+            if v < 0.0:
+                raise ParameterError("Target.speed_mps", f"{v} < 0")
+            object.__setattr__(self, "speed_mps", v)
 
 
 @dataclass(frozen=True)
@@ -441,8 +453,10 @@ class FormationController:
         if isinstance(leader_or_target, Target):
             psi_tar = hd.bearing(own.p_ned_m, leader_or_target.p_ned_m)
             d_tar = hd.horizontal_distance(own.p_ned_m, leader_or_target.p_ned_m)
-            return _Goal(hd.f_tar(s.psi_d_rad, psi_tar, p.lambda_tar),
-                         sp.target_speed(d_tar, row.l_d_m, p.t2c_tar_s, p.v_cruise_mps), p.c_v_tar, row.dh_m)
+            target = leader_or_target
+            v_top = p.v_cruise_mps if target.speed_mps is None else min(p.v_cruise_mps, target.speed_mps)
+            v_tar = sp.target_speed(d_tar, row.l_d_m, p.t2c_tar_s, v_top) if target.final else v_top
+            return _Goal(hd.f_tar(s.psi_d_rad, psi_tar, p.lambda_tar), v_tar, p.c_v_tar, row.dh_m)
         if isinstance(leader_or_target, LeaderState):
             leader = leader_or_target
             gamma = hd.bearing(own.p_ned_m, leader.p_ned_m)

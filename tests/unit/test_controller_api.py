@@ -125,3 +125,18 @@ def test_none_holds_heading_speed_and_altitude() -> None:
     later = ctl.step(5.0, OWN, None)
     assert first.psi_d_rad == pytest.approx(OWN.psi_rad) and later.psi_d_rad == pytest.approx(OWN.psi_rad)
     assert later.u_d_mps == pytest.approx(OWN.u_mps) and later.h_d_up_m == pytest.approx(OWN.h_up_m)
+
+
+def test_an_intermediate_waypoint_is_flown_at_cruise_and_a_speed_cap_is_obeyed() -> None:
+    row = FormationRow(0, 20.0, 0.0, 100.0)
+    near = (30.0, 0.0, -100.0)  # close: a final target would make the lead slow down
+    final = FormationController(row)
+    passing = FormationController(row)
+    capped = FormationController(row)
+    for _ in range(200):
+        a = final.step(0.1, OWN, Target(near))
+        b = passing.step(0.1, OWN, Target(near, final=False))
+        c = capped.step(0.1, OWN, Target(near, final=False, speed_mps=2.5))
+    assert a.u_d_mps < 1.0
+    assert b.u_d_mps == pytest.approx(ControllerParams().v_cruise_mps, abs=0.01)
+    assert c.u_d_mps == pytest.approx(2.5, abs=0.01)
