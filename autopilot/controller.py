@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
-from typing import Any, NamedTuple, Optional, Union
+from typing import Any, NamedTuple, Union
 
 from autopilot.dynamics import altitude as alt
 from autopilot.dynamics import heading as hd
@@ -79,7 +79,7 @@ class OwnState:
     psi_rad: float
     u_mps: float
     h_up_m: float
-    v_ned_mps: Optional[tuple[float, float, float]] = None
+    v_ned_mps: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "p_ned_m", _vec("OwnState.p_ned_m", self.p_ned_m))
@@ -92,8 +92,10 @@ class OwnState:
         """Horizontal ground velocity not produced by u along the heading (m/s, north, east)."""
         if self.v_ned_mps is None:
             return 0.0, 0.0
-        return (self.v_ned_mps[0] - self.u_mps * math.cos(self.psi_rad),
-                self.v_ned_mps[1] - self.u_mps * math.sin(self.psi_rad))
+        return (
+            self.v_ned_mps[0] - self.u_mps * math.cos(self.psi_rad),
+            self.v_ned_mps[1] - self.u_mps * math.sin(self.psi_rad),
+        )
 
 
 @dataclass(frozen=True)
@@ -131,7 +133,7 @@ class Target:
 
     p_ned_m: tuple[float, float, float]
     final: bool = True
-    speed_mps: Optional[float] = None
+    speed_mps: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "p_ned_m", _vec("Target.p_ned_m", self.p_ned_m))
@@ -149,9 +151,9 @@ class Obstacle:
     distance_m (m) to its centre. Use the classmethods ``at`` and ``seen``."""
 
     radius_m: float
-    p_ned_m: Optional[tuple[float, float, float]] = None
-    bearing_rad: Optional[float] = None
-    distance_m: Optional[float] = None
+    p_ned_m: tuple[float, float, float] | None = None
+    bearing_rad: float | None = None
+    distance_m: float | None = None
 
     def __post_init__(self) -> None:
         r = _finite("Obstacle.radius_m", self.radius_m)
@@ -166,8 +168,12 @@ class Obstacle:
             object.__setattr__(self, "p_ned_m", _vec("Obstacle.p_ned_m", self.p_ned_m))  # type: ignore[arg-type]
         else:
             if self.bearing_rad is None or self.distance_m is None:
-                raise ParameterError("Obstacle", "a sensed obstacle needs both bearing_rad and distance_m")
-            object.__setattr__(self, "bearing_rad", _finite("Obstacle.bearing_rad", self.bearing_rad))
+                raise ParameterError(
+                    "Obstacle", "a sensed obstacle needs both bearing_rad and distance_m"
+                )
+            object.__setattr__(
+                self, "bearing_rad", _finite("Obstacle.bearing_rad", self.bearing_rad)
+            )
             d = _finite("Obstacle.distance_m", self.distance_m)
             if d < 0.0:
                 raise ParameterError("Obstacle.distance_m", f"{d} < 0")
@@ -186,7 +192,9 @@ class Obstacle:
     def direction_and_distance(self, own: OwnState) -> tuple[float, float]:
         """(psi_obs, d_centre): world direction (rad, NED) and horizontal distance (m) to the centre."""
         if self.p_ned_m is not None:
-            return hd.bearing(own.p_ned_m, self.p_ned_m), hd.horizontal_distance(own.p_ned_m, self.p_ned_m)
+            return hd.bearing(own.p_ned_m, self.p_ned_m), hd.horizontal_distance(
+                own.p_ned_m, self.p_ned_m
+            )
         return hd.wrap(own.psi_rad + self.bearing_rad), self.distance_m  # type: ignore[operator,return-value]
 
 
@@ -258,7 +266,7 @@ class ControllerParams:
     c_v_obs: float = 2.0
     c_v_tar: float = 0.4
     c_v_form: float = 1.0
-    sigma_v_mps: Optional[float] = None
+    sigma_v_mps: float | None = None
     alpha_sharpness: float = 100.0
     t2c_obs_s: float = 10.0
     t2c_tar_s: float = 40.0
@@ -277,9 +285,18 @@ class ControllerParams:
             value = getattr(self, f.name)
             if f.name == "sigma_v_mps" and value is None:
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not math.isfinite(value)
+            ):
                 raise ParameterError(f.name, f"{value!r} is not a finite number")
-        positive = [f.name for f in fields(self) if f.name not in ("v_min_mps", "noise_q_rad2ps", "obstacle_margin_m", "k_v", "sigma_v_mps")]
+        positive = [
+            f.name
+            for f in fields(self)
+            if f.name
+            not in ("v_min_mps", "noise_q_rad2ps", "obstacle_margin_m", "k_v", "sigma_v_mps")
+        ]
         for name in positive:
             if getattr(self, name) <= 0.0:
                 raise ParameterError(name, f"{getattr(self, name)!r} must be > 0")
@@ -289,18 +306,34 @@ class ControllerParams:
         if self.sigma_v_mps is not None and self.sigma_v_mps <= 0.0:
             raise ParameterError("sigma_v_mps", f"{self.sigma_v_mps!r} must be > 0 or None")
         if not self.v_min_mps < self.v_cruise_mps <= self.v_max_mps:
-            raise ParameterError("v_cruise_mps", f"need v_min_mps < v_cruise_mps <= v_max_mps, got "
-                                 f"{self.v_min_mps} < {self.v_cruise_mps} <= {self.v_max_mps}")
+            raise ParameterError(
+                "v_cruise_mps",
+                f"need v_min_mps < v_cruise_mps <= v_max_mps, got "
+                f"{self.v_min_mps} < {self.v_cruise_mps} <= {self.v_max_mps}",
+            )
         if self.v_cruise_mps * (1.0 + self.k_v) > self.v_max_mps * (1.0 + 1e-9):
-            raise ParameterError("k_v", f"line speed v_cruise (1 + K_v) = {self.v_cruise_mps * (1 + self.k_v):.6g} "
-                                 f"exceeds v_max_mps = {self.v_max_mps} (need K_v <= v_max/v_cruise - 1)")
+            raise ParameterError(
+                "k_v",
+                f"line speed v_cruise (1 + K_v) = {self.v_cruise_mps * (1 + self.k_v):.6g} "
+                f"exceeds v_max_mps = {self.v_max_mps} (need K_v <= v_max/v_cruise - 1)",
+            )
         if self.heading_leash_rad > math.pi:
             raise ParameterError("heading_leash_rad", f"{self.heading_leash_rad} > pi")
         check_timescales(
-            dt_s=self.dt_s, lambda_obs=self.beta1, lambda_col=self.lambda_col, lambda_obl=self.lambda_obl,
-            lambda_tar=self.lambda_tar, c_v_obs=self.c_v_obs, c_v_form=self.c_v_form, c_v_tar=self.c_v_tar,
-            lambda_z=self.lambda_z, t2c_obs_s=self.t2c_obs_s, t2c_form_s=self.t2c_form_s,
-            t2c_tar_s=self.t2c_tar_s, separation=self.separation, step_ratio=self.step_ratio,
+            dt_s=self.dt_s,
+            lambda_obs=self.beta1,
+            lambda_col=self.lambda_col,
+            lambda_obl=self.lambda_obl,
+            lambda_tar=self.lambda_tar,
+            c_v_obs=self.c_v_obs,
+            c_v_form=self.c_v_form,
+            c_v_tar=self.c_v_tar,
+            lambda_z=self.lambda_z,
+            t2c_obs_s=self.t2c_obs_s,
+            t2c_form_s=self.t2c_form_s,
+            t2c_tar_s=self.t2c_tar_s,
+            separation=self.separation,
+            step_ratio=self.step_ratio,
         )
 
     @classmethod
@@ -337,7 +370,7 @@ class ControllerState:
     h_d_up_m: float
 
 
-LeaderOrTarget = Union[LeaderState, Target, None]
+LeaderOrTarget = Union[LeaderState, Target, None]  # noqa: UP007 (runtime alias, Python 3.10 safe)
 
 
 @dataclass
@@ -350,20 +383,21 @@ class FormationController:
 
     row: FormationRow
     params: ControllerParams = field(default_factory=ControllerParams)
-    airship_id: Optional[int] = None
-    _state: Optional[ControllerState] = field(default=None, init=False, repr=False)
+    airship_id: int | None = None
+    _state: ControllerState | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.row.validate(self.airship_id if self.airship_id is not None else -1)
 
     @classmethod
-    def for_airship(cls, matrix: FormationMatrix, airship_id: int,
-                    params: Optional[ControllerParams] = None) -> FormationController:
+    def for_airship(
+        cls, matrix: FormationMatrix, airship_id: int, params: ControllerParams | None = None
+    ) -> FormationController:
         """Controller for airship_id with its row of the formation matrix."""
         return cls(matrix.row(airship_id), params or ControllerParams(), airship_id)
 
     @property
-    def state(self) -> Optional[ControllerState]:
+    def state(self) -> ControllerState | None:
         """A copy of the dynamical state (None before the first step)."""
         if self._state is None:
             return None
@@ -378,23 +412,38 @@ class FormationController:
         """Forget the dynamical state; the next step starts from the measured state."""
         self._state = None
 
-    def step(self, dt_s: float, own: OwnState, leader_or_target: LeaderOrTarget,
-             obstacles: Sequence[Obstacle] = (), noise: float = 0.0) -> FormationReferences:
+    def step(
+        self,
+        dt_s: float,
+        own: OwnState,
+        leader_or_target: LeaderOrTarget,
+        obstacles: Sequence[Obstacle] = (),
+        noise: float = 0.0,
+    ) -> FormationReferences:
         """Advance the dynamics by dt_s (s, sim time) and return the references.
 
         own: measured own state. leader_or_target: a Target for the lead, the leader's LeaderState
         for a follower, or None (hold heading and speed). obstacles: fixed obstacles and the other
         airships. noise: a standard-normal sample for the heading's stochastic force (0 for a
         deterministic step)."""
-        if isinstance(dt_s, bool) or not isinstance(dt_s, (int, float)) or not math.isfinite(dt_s) or dt_s <= 0.0:
+        if (
+            isinstance(dt_s, bool)
+            or not isinstance(dt_s, (int, float))
+            or not math.isfinite(dt_s)
+            or dt_s <= 0.0
+        ):
             raise ParameterError("dt_s", f"{dt_s!r} must be a finite number > 0")
         if self.row.is_lead and isinstance(leader_or_target, LeaderState):
             raise TypeError("the lead airship is given a LeaderState; it needs a Target (or None)")
         if not self.row.is_lead and isinstance(leader_or_target, Target):
-            raise TypeError("a follower is given a Target; it needs its leader's LeaderState (or None)")
+            raise TypeError(
+                "a follower is given a Target; it needs its leader's LeaderState (or None)"
+            )
         p = self.params
         if self._state is None:
-            self._state = ControllerState(own.psi_rad, sp.clip_speed(own.u_mps, p.v_min_mps, p.v_max_mps), own.h_up_m)
+            self._state = ControllerState(
+                own.psi_rad, sp.clip_speed(own.u_mps, p.v_min_mps, p.v_max_mps), own.h_up_m
+            )
         s = self._state
 
         repellers = self._repellers(own, leader_or_target, obstacles)
@@ -407,32 +456,58 @@ class FormationController:
             goal = self._goal(own, leader_or_target, s)
             r_ff = goal.heading_rate + hd.f_obs_sum(s.psi_d_rad, repellers)
             r_ff = max(-p.r_max_radps, min(p.r_max_radps, r_ff))
-            alpha = sp.speed_switch(hd.obstacle_potential(s.psi_d_rad, repellers),
-                                    hd.obstacle_potential_scale(repellers), p.alpha_sharpness)
-            v_obs = sp.obstacle_speed(d_obs, p.t2c_obs_s, goal.speed_mps) if repellers else goal.speed_mps
-            v_dot = sp.speed_rate(s.v_mps, v_obs, goal.speed_mps, alpha, p.c_v_obs, goal.c_v, p.sigma_v_mps)
-            h_dot = max(-p.h_dot_max_mps, min(p.h_dot_max_mps, alt.lead_altitude_rate(s.h_d_up_m, goal.h_goal_up_m, p.lambda_z)))
+            alpha = sp.speed_switch(
+                hd.obstacle_potential(s.psi_d_rad, repellers),
+                hd.obstacle_potential_scale(repellers),
+                p.alpha_sharpness,
+            )
+            v_obs = (
+                sp.obstacle_speed(d_obs, p.t2c_obs_s, goal.speed_mps)
+                if repellers
+                else goal.speed_mps
+            )
+            v_dot = sp.speed_rate(
+                s.v_mps, v_obs, goal.speed_mps, alpha, p.c_v_obs, goal.c_v, p.sigma_v_mps
+            )
+            h_dot = max(
+                -p.h_dot_max_mps,
+                min(
+                    p.h_dot_max_mps,
+                    alt.lead_altitude_rate(s.h_d_up_m, goal.h_goal_up_m, p.lambda_z),
+                ),
+            )
             s.psi_d_rad = hd.wrap(s.psi_d_rad + h * r_ff)
             s.v_mps = sp.clip_speed(s.v_mps + h * v_dot, p.v_min_mps, p.v_max_mps)
             s.h_d_up_m += h * h_dot
         if noise != 0.0 and p.noise_q_rad2ps > 0.0:
-            s.psi_d_rad = hd.wrap(s.psi_d_rad + hd.noise_increment(float(noise), p.noise_q_rad2ps, dt_s))
+            s.psi_d_rad = hd.wrap(
+                s.psi_d_rad + hd.noise_increment(float(noise), p.noise_q_rad2ps, dt_s)
+            )
         lead_angle = hd.wrap(s.psi_d_rad - own.psi_rad)
         if abs(lead_angle) > p.heading_leash_rad:
             s.psi_d_rad = hd.wrap(own.psi_rad + math.copysign(p.heading_leash_rad, lead_angle))
-        return FormationReferences(psi_d_rad=s.psi_d_rad, u_d_mps=s.v_mps, h_d_up_m=s.h_d_up_m,
-                                   r_ff_radps=r_ff, h_dot_ff_mps=h_dot, u_dot_ff_mps2=v_dot)
+        return FormationReferences(
+            psi_d_rad=s.psi_d_rad,
+            u_d_mps=s.v_mps,
+            h_d_up_m=s.h_d_up_m,
+            r_ff_radps=r_ff,
+            h_dot_ff_mps=h_dot,
+            u_dot_ff_mps2=v_dot,
+        )
 
     # -- internals ------------------------------------------------------------------------------
 
-    def _repellers(self, own: OwnState, leader_or_target: LeaderOrTarget,
-                   obstacles: Sequence[Obstacle]) -> list[hd.Repeller]:
+    def _repellers(
+        self, own: OwnState, leader_or_target: LeaderOrTarget, obstacles: Sequence[Obstacle]
+    ) -> list[hd.Repeller]:
         p = self.params
         r_eff = p.r_airship_m + p.obstacle_margin_m
         reps = []
         for obstacle in obstacles:
             psi_obs, d_c = obstacle.direction_and_distance(own)
-            rep = hd.obstacle_repeller(psi_obs, d_c, obstacle.radius_m, r_eff, p.beta1, p.beta2_m, p.obstacle_range_m)
+            rep = hd.obstacle_repeller(
+                psi_obs, d_c, obstacle.radius_m, r_eff, p.beta1, p.beta2_m, p.obstacle_range_m
+            )
             if rep.lambda_obs > 0.0:
                 reps.append(rep)
         if isinstance(leader_or_target, LeaderState):
@@ -440,10 +515,14 @@ class FormationController:
             gamma = hd.bearing(own.p_ned_m, leader_or_target.p_ned_m)
             # In formation the leader flies away from its follower (|psi_j - gamma| <= 90 deg);
             # a leader coming at the follower, or one too close, is an obstacle.
-            approaching = math.cos(leader_or_target.psi_rad - gamma) < 0.0 and leader_or_target.speed_mps > 0.0
+            approaching = (
+                math.cos(leader_or_target.psi_rad - gamma) < 0.0
+                and leader_or_target.speed_mps > 0.0
+            )
             if approaching or l < p.leader_avoid_ratio * self.row.l_d_m:
-                rep = hd.obstacle_repeller(gamma, l, p.r_airship_m,
-                                           r_eff, p.beta1, p.beta2_m, p.obstacle_range_m)
+                rep = hd.obstacle_repeller(
+                    gamma, l, p.r_airship_m, r_eff, p.beta1, p.beta2_m, p.obstacle_range_m
+                )
                 if rep.lambda_obs > 0.0:
                     reps.append(rep)
         return reps
@@ -454,29 +533,51 @@ class FormationController:
             psi_tar = hd.bearing(own.p_ned_m, leader_or_target.p_ned_m)
             d_tar = hd.horizontal_distance(own.p_ned_m, leader_or_target.p_ned_m)
             target = leader_or_target
-            v_top = p.v_cruise_mps if target.speed_mps is None else min(p.v_cruise_mps, target.speed_mps)
+            v_top = (
+                p.v_cruise_mps
+                if target.speed_mps is None
+                else min(p.v_cruise_mps, target.speed_mps)
+            )
             v_tar = sp.target_speed(d_tar, row.l_d_m, p.t2c_tar_s, v_top) if target.final else v_top
             return _Goal(hd.f_tar(s.psi_d_rad, psi_tar, p.lambda_tar), v_tar, p.c_v_tar, row.dh_m)
         if isinstance(leader_or_target, LeaderState):
             leader = leader_or_target
             gamma = hd.bearing(own.p_ned_m, leader.p_ned_m)
             l = hd.horizontal_distance(own.p_ned_m, leader.p_ned_m)
-            rate = hd.f_formation(s.psi_d_rad, gamma, l, row.l_d_m, row.dgamma_d_rad,
-                                  p.lambda_col, p.lambda_obl, p.mu_per_l_d * row.l_d_m)
+            rate = hd.f_formation(
+                s.psi_d_rad,
+                gamma,
+                l,
+                row.l_d_m,
+                row.dgamma_d_rad,
+                p.lambda_col,
+                p.lambda_obl,
+                p.mu_per_l_d * row.l_d_m,
+            )
             v_n, v_e = leader.v_ned_mps[0], leader.v_ned_mps[1]
             w_n, w_e = own.drift_ne_mps()
             if row.kind == "line":
                 # Along-track ground speeds on the leader's axis (the formation is fixed to its heading).
                 c, s_ = math.cos(leader.psi_rad), math.sin(leader.psi_rad)
-                v_form = (sp.line_speed(v_n * c + v_e * s_, gamma, leader.psi_rad, p.k_v)
-                          - (w_n * c + w_e * s_))
+                v_form = sp.line_speed(v_n * c + v_e * s_, gamma, leader.psi_rad, p.k_v) - (
+                    w_n * c + w_e * s_
+                )
             else:
                 course_j = math.atan2(v_e, v_n) if leader.speed_mps > 0.0 else leader.psi_rad
-                v_form = sp.follower_speed(leader.speed_mps, l, row.l_d_m, gamma, course_j,
-                                           row.dgamma_d_rad, p.t2c_form_s,
-                                           w_n * math.cos(gamma) + w_e * math.sin(gamma))
+                v_form = sp.follower_speed(
+                    leader.speed_mps,
+                    l,
+                    row.l_d_m,
+                    gamma,
+                    course_j,
+                    row.dgamma_d_rad,
+                    p.t2c_form_s,
+                    w_n * math.cos(gamma) + w_e * math.sin(gamma),
+                )
             v_form = sp.clip_speed(v_form, p.v_min_mps, p.v_max_mps)
-            return _Goal(rate, v_form, p.c_v_form, alt.follower_altitude_attractor(leader.h_up_m, row.dh_m))
+            return _Goal(
+                rate, v_form, p.c_v_form, alt.follower_altitude_attractor(leader.h_up_m, row.dh_m)
+            )
         c_v = p.c_v_tar if row.is_lead else p.c_v_form
         return _Goal(0.0, s.v_mps, c_v, s.h_d_up_m)
 

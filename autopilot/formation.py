@@ -134,26 +134,38 @@ class FormationRow:
     def validate(self, airship_id: int) -> None:
         """Check the rules that concern this row alone; raise FormationError naming airship_id."""
         if not _is_int(self.leader_id) or self.leader_id < 0:
-            raise FormationError(airship_id, RULE_ID, f"leader id {self.leader_id!r} is not an integer >= 0")
+            raise FormationError(
+                airship_id, RULE_ID, f"leader id {self.leader_id!r} is not an integer >= 0"
+            )
         for name in ("l_d_m", "dgamma_d_rad", "dh_m"):
             value = getattr(self, name)
             if not _is_real(value) or not math.isfinite(value):
-                raise FormationError(airship_id, RULE_FINITE, f"{name} = {value!r} is not a finite number")
+                raise FormationError(
+                    airship_id, RULE_FINITE, f"{name} = {value!r} is not a finite number"
+                )
         if self.leader_id == airship_id:
             raise FormationError(airship_id, RULE_NO_CYCLES, "the airship is its own leader")
         if self.is_lead:
             if self.l_d_m < 0.0:
-                raise FormationError(airship_id, RULE_DISTANCE, f"lead stop distance l_d_m = {self.l_d_m} < 0")
+                raise FormationError(
+                    airship_id, RULE_DISTANCE, f"lead stop distance l_d_m = {self.l_d_m} < 0"
+                )
             if self.dgamma_d_rad != 0.0:
                 raise FormationError(
-                    airship_id, RULE_LEAD_ANGLE, f"lead dgamma_d = {math.degrees(self.dgamma_d_rad):.6g} deg"
+                    airship_id,
+                    RULE_LEAD_ANGLE,
+                    f"lead dgamma_d = {math.degrees(self.dgamma_d_rad):.6g} deg",
                 )
             return
         if self.l_d_m <= 0.0:
-            raise FormationError(airship_id, RULE_DISTANCE, f"follower distance l_d_m = {self.l_d_m} is not > 0")
+            raise FormationError(
+                airship_id, RULE_DISTANCE, f"follower distance l_d_m = {self.l_d_m} is not > 0"
+            )
         if self.kind != "line" and abs(self.dgamma_d_rad) > MAX_OBLIQUE_RAD + _ANGLE_TOL_RAD:
             raise FormationError(
-                airship_id, RULE_ANGLE_RANGE, f"dgamma_d = {math.degrees(self.dgamma_d_rad):.6g} deg"
+                airship_id,
+                RULE_ANGLE_RANGE,
+                f"dgamma_d = {math.degrees(self.dgamma_d_rad):.6g} deg",
             )
 
 
@@ -166,7 +178,7 @@ class FormationMatrix(Mapping[int, FormationRow]):
     distance >= 0 and dgamma_d = 0; |dgamma_d| <= 75 deg or exactly 90 deg.
     """
 
-    __slots__ = ("_rows", "_lead_id")
+    __slots__ = ("_lead_id", "_rows")
 
     def __init__(self, rows: Mapping[int, FormationRow]) -> None:
         if not isinstance(rows, Mapping) or len(rows) == 0:
@@ -174,9 +186,13 @@ class FormationMatrix(Mapping[int, FormationRow]):
         checked: dict[int, FormationRow] = {}
         for airship_id, row in rows.items():
             if not _is_int(airship_id) or airship_id < 1:
-                raise FormationError(None, RULE_ID, f"airship id {airship_id!r} is not an integer >= 1")
+                raise FormationError(
+                    None, RULE_ID, f"airship id {airship_id!r} is not an integer >= 1"
+                )
             if not isinstance(row, FormationRow):
-                raise FormationError(airship_id, RULE_KEYS, f"row is a {type(row).__name__}, not a FormationRow")
+                raise FormationError(
+                    airship_id, RULE_KEYS, f"row is a {type(row).__name__}, not a FormationRow"
+                )
             row.validate(airship_id)
             checked[int(airship_id)] = row
         leads = sorted(i for i, r in checked.items() if r.is_lead)
@@ -187,7 +203,9 @@ class FormationMatrix(Mapping[int, FormationRow]):
         for airship_id in sorted(checked):
             row = checked[airship_id]
             if not row.is_lead and row.leader_id not in checked:
-                raise FormationError(airship_id, RULE_LEADER_EXISTS, f"leader {row.leader_id} has no row")
+                raise FormationError(
+                    airship_id, RULE_LEADER_EXISTS, f"leader {row.leader_id} has no row"
+                )
         for airship_id in sorted(checked):
             chain = [airship_id]
             current = airship_id
@@ -195,7 +213,9 @@ class FormationMatrix(Mapping[int, FormationRow]):
                 current = checked[current].leader_id
                 if current in chain:
                     path = " -> ".join(str(i) for i in chain + [current])
-                    raise FormationError(airship_id, RULE_NO_CYCLES, f"leader chain {path} never reaches the lead")
+                    raise FormationError(
+                        airship_id, RULE_NO_CYCLES, f"leader chain {path} never reaches the lead"
+                    )
                 chain.append(current)
         self._rows = MappingProxyType(dict(sorted(checked.items())))
         self._lead_id = leads[0]
@@ -234,7 +254,9 @@ class FormationMatrix(Mapping[int, FormationRow]):
         try:
             return self._rows[airship_id]
         except KeyError:
-            raise FormationError(airship_id, RULE_LEADER_EXISTS, "no such airship in the formation") from None
+            raise FormationError(
+                airship_id, RULE_LEADER_EXISTS, "no such airship in the formation"
+            ) from None
 
     def followers_of(self, airship_id: int) -> tuple[int, ...]:
         """Ids of the airships whose leader is airship_id, ascending."""
@@ -256,10 +278,14 @@ class FormationMatrix(Mapping[int, FormationRow]):
         parsed: dict[int, FormationRow] = {}
         for index, raw in enumerate(rows):
             if not isinstance(raw, Mapping):
-                raise FormationError(None, RULE_KEYS, f"row #{index} is a {type(raw).__name__}, not a mapping")
+                raise FormationError(
+                    None, RULE_KEYS, f"row #{index} is a {type(raw).__name__}, not a mapping"
+                )
             airship_id = raw.get("id")
             if not _is_int(airship_id) or airship_id < 1:
-                raise FormationError(None, RULE_ID, f"row #{index}: id {airship_id!r} is not an integer >= 1")
+                raise FormationError(
+                    None, RULE_ID, f"row #{index}: id {airship_id!r} is not an integer >= 1"
+                )
             if airship_id in parsed:
                 raise FormationError(airship_id, RULE_ID, "the id appears in more than one row")
             parsed[airship_id] = _row_from_mapping(airship_id, raw)
@@ -273,16 +299,29 @@ class FormationMatrix(Mapping[int, FormationRow]):
             try:
                 leader_id, l_d_m, dgamma_d_rad, dh_m = values
             except (TypeError, ValueError):
-                raise FormationError(airship_id, RULE_KEYS, f"row {values!r} is not (leader, l_d_m, dgamma_d_rad, dh_m)") from None
-            built[airship_id] = FormationRow(leader_id, _as_float(airship_id, "l_d_m", l_d_m),
-                                             _as_float(airship_id, "dgamma_d_rad", dgamma_d_rad),
-                                             _as_float(airship_id, "dh_m", dh_m))
+                raise FormationError(
+                    airship_id,
+                    RULE_KEYS,
+                    f"row {values!r} is not (leader, l_d_m, dgamma_d_rad, dh_m)",
+                ) from None
+            built[airship_id] = FormationRow(
+                leader_id,
+                _as_float(airship_id, "l_d_m", l_d_m),
+                _as_float(airship_id, "dgamma_d_rad", dgamma_d_rad),
+                _as_float(airship_id, "dh_m", dh_m),
+            )
         return cls(built)
 
     def to_rows(self) -> list[dict[str, Any]]:
         """YAML-style rows with the angle in degrees (inverse of from_rows)."""
         return [
-            {"id": i, "leader": r.leader_id, "l_d_m": r.l_d_m, "dgamma_d_deg": math.degrees(r.dgamma_d_rad), "dh_m": r.dh_m}
+            {
+                "id": i,
+                "leader": r.leader_id,
+                "l_d_m": r.l_d_m,
+                "dgamma_d_deg": math.degrees(r.dgamma_d_rad),
+                "dh_m": r.dh_m,
+            }
             for i, r in self._rows.items()
         ]
 
@@ -297,7 +336,9 @@ def _row_from_mapping(airship_id: int, raw: Mapping[str, Any]) -> FormationRow:
     if ("leader" in raw) == ("leader_id" in raw):
         raise FormationError(airship_id, RULE_KEYS, "give exactly one of 'leader' / 'leader_id'")
     if ("dgamma_d_deg" in raw) == ("dgamma_d_rad" in raw):
-        raise FormationError(airship_id, RULE_KEYS, "give exactly one of 'dgamma_d_deg' / 'dgamma_d_rad'")
+        raise FormationError(
+            airship_id, RULE_KEYS, "give exactly one of 'dgamma_d_deg' / 'dgamma_d_rad'"
+        )
     for key in ("l_d_m", "dh_m"):
         if key not in raw:
             raise FormationError(airship_id, RULE_KEYS, f"missing key '{key}'")
@@ -308,8 +349,12 @@ def _row_from_mapping(airship_id: int, raw: Mapping[str, Any]) -> FormationRow:
         dgamma = math.radians(_as_float(airship_id, "dgamma_d_deg", raw["dgamma_d_deg"]))
     else:
         dgamma = _as_float(airship_id, "dgamma_d_rad", raw["dgamma_d_rad"])
-    return FormationRow(int(leader_id), _as_float(airship_id, "l_d_m", raw["l_d_m"]), dgamma,
-                        _as_float(airship_id, "dh_m", raw["dh_m"]))
+    return FormationRow(
+        int(leader_id),
+        _as_float(airship_id, "l_d_m", raw["l_d_m"]),
+        dgamma,
+        _as_float(airship_id, "dh_m", raw["dh_m"]),
+    )
 
 
 def _as_float(airship_id: int, key: str, value: Any) -> float:

@@ -35,8 +35,13 @@ def _side_sign(side: str) -> float:
     raise ValueError(f"side = {side!r} must be 'right' or 'left'")
 
 
-def column(n: int, spacing_m: float, altitude_m: float, stop_distance_m: float = 0.0,
-           dh_step_m: float = 0.0) -> FormationMatrix:
+def column(
+    n: int,
+    spacing_m: float,
+    altitude_m: float,
+    stop_distance_m: float = 0.0,
+    dh_step_m: float = 0.0,
+) -> FormationMatrix:
     """Column (Fig. 5 a): airship k flies straight behind airship k-1 (dgamma = 0)."""
     _check_n(n)
     rows = {1: _lead(altitude_m, stop_distance_m)}
@@ -45,8 +50,13 @@ def column(n: int, spacing_m: float, altitude_m: float, stop_distance_m: float =
     return FormationMatrix(rows)
 
 
-def line(n: int, spacing_m: float, altitude_m: float, stop_distance_m: float = 0.0,
-         dh_step_m: float = 0.0) -> FormationMatrix:
+def line(
+    n: int,
+    spacing_m: float,
+    altitude_m: float,
+    stop_distance_m: float = 0.0,
+    dh_step_m: float = 0.0,
+) -> FormationMatrix:
     """Line (Fig. 5 c): side by side, the lead in the middle. Even ids go to the right, odd ids to
     the left; each keeps dgamma = +-90 deg on its inner neighbour (2 and 3 on the lead, 4 on 2, 5
     on 3, ...)."""
@@ -59,8 +69,15 @@ def line(n: int, spacing_m: float, altitude_m: float, stop_distance_m: float = 0
     return FormationMatrix(rows)
 
 
-def oblique(n: int, spacing_m: float, altitude_m: float, stop_distance_m: float = 0.0,
-            side: str = "right", angle_deg: float = 45.0, dh_step_m: float = 0.0) -> FormationMatrix:
+def oblique(
+    n: int,
+    spacing_m: float,
+    altitude_m: float,
+    stop_distance_m: float = 0.0,
+    side: str = "right",
+    angle_deg: float = 45.0,
+    dh_step_m: float = 0.0,
+) -> FormationMatrix:
     """Oblique / echelon (Fig. 5 b): airship k behind airship k-1 on ``side`` at ``angle_deg``."""
     _check_n(n)
     dgamma = _side_sign(side) * math.radians(angle_deg)
@@ -70,8 +87,14 @@ def oblique(n: int, spacing_m: float, altitude_m: float, stop_distance_m: float 
     return FormationMatrix(rows)
 
 
-def v_formation(n: int, spacing_m: float, altitude_m: float, stop_distance_m: float = 0.0,
-                angle_deg: float = 45.0, dh_step_m: float = 0.0) -> FormationMatrix:
+def v_formation(
+    n: int,
+    spacing_m: float,
+    altitude_m: float,
+    stop_distance_m: float = 0.0,
+    angle_deg: float = 45.0,
+    dh_step_m: float = 0.0,
+) -> FormationMatrix:
     """V (Fig. 7 C): the lead at the apex; even ids form the right arm, odd ids the left arm, each
     oblique on its inner neighbour (2 and 3 on the lead, 4 on 2, 5 on 3, ...)."""
     _check_n(n)
@@ -84,18 +107,25 @@ def v_formation(n: int, spacing_m: float, altitude_m: float, stop_distance_m: fl
     return FormationMatrix(rows)
 
 
-def paper_fig6(spacing_m: float, altitude_m: float, stop_distance_m: float = 0.0,
-               angle_deg: float = 45.0, dh_step_m: float = 0.0) -> FormationMatrix:
+def paper_fig6(
+    spacing_m: float,
+    altitude_m: float,
+    stop_distance_m: float = 0.0,
+    angle_deg: float = 45.0,
+    dh_step_m: float = 0.0,
+) -> FormationMatrix:
     """Fig. 6, five airships: A2 oblique on the left of A1, A3 oblique on the right of A1, A4 in
     column behind A2, A5 in column behind A3."""
     angle = math.radians(angle_deg)
-    return FormationMatrix({
-        1: _lead(altitude_m, stop_distance_m),
-        2: FormationRow(1, float(spacing_m), _LEFT * angle, float(dh_step_m)),
-        3: FormationRow(1, float(spacing_m), _RIGHT * angle, float(dh_step_m)),
-        4: FormationRow(2, float(spacing_m), 0.0, float(dh_step_m)),
-        5: FormationRow(3, float(spacing_m), 0.0, float(dh_step_m)),
-    })
+    return FormationMatrix(
+        {
+            1: _lead(altitude_m, stop_distance_m),
+            2: FormationRow(1, float(spacing_m), _LEFT * angle, float(dh_step_m)),
+            3: FormationRow(1, float(spacing_m), _RIGHT * angle, float(dh_step_m)),
+            4: FormationRow(2, float(spacing_m), 0.0, float(dh_step_m)),
+            5: FormationRow(3, float(spacing_m), 0.0, float(dh_step_m)),
+        }
+    )
 
 
 PRESETS: dict[str, Callable[..., FormationMatrix]] = {
@@ -107,7 +137,9 @@ PRESETS: dict[str, Callable[..., FormationMatrix]] = {
 """Presets that take the number of airships first: ``PRESETS[name](n, spacing_m, altitude_m, ...)``."""
 
 
-def preset(name: str, n: int, spacing_m: float, altitude_m: float, **options: float | str) -> FormationMatrix:
+def preset(
+    name: str, n: int, spacing_m: float, altitude_m: float, **options: float | str
+) -> FormationMatrix:
     """Formation by name: 'line', 'column', 'oblique', 'v' (n airships) or 'fig6' (n must be 5)."""
     if name == "fig6":
         if n != 5:
@@ -116,5 +148,7 @@ def preset(name: str, n: int, spacing_m: float, altitude_m: float, **options: fl
     try:
         builder = PRESETS[name]
     except KeyError:
-        raise ValueError(f"unknown formation preset {name!r}; known: {sorted(PRESETS) + ['fig6']}") from None
+        raise ValueError(
+            f"unknown formation preset {name!r}; known: {sorted(PRESETS) + ['fig6']}"
+        ) from None
     return builder(n, spacing_m, altitude_m, **options)

@@ -20,7 +20,9 @@ def follower_altitude_attractor(h_leader_up_m: float, dh_m: float) -> float:
     return h_leader_up_m + dh_m
 
 
-def follower_altitude_rate(h_up_m: float, h_leader_up_m: float, dh_m: float, lambda_z: float) -> float:
+def follower_altitude_rate(
+    h_up_m: float, h_leader_up_m: float, dh_m: float, lambda_z: float
+) -> float:
     """Follower altitude attractor (eq. 16 corrected; note 3.2 and 4 items 1-2), m/s:
     dh_i/dt = -lambda_z (h_i - (h_j + dh)). The printed -lambda_z (z_i - z_leader + dh) puts the
     attractor at z_leader - dh, contradicting the text's z_leader + dh; with h up and dh a height

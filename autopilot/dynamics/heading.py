@@ -50,6 +50,7 @@ def horizontal_distance(p_a_ned_m: tuple[float, ...], p_b_ned_m: tuple[float, ..
 # Lead airship: target acquisition, obstacle repellers, noise
 # ---------------------------------------------------------------------------------------------
 
+
 def f_tar(psi: float, psi_tar: float, lambda_tar: float) -> float:
     """Target-acquisition attractor (IECON'98 eq. 6; note 2.1): -lambda_tar * sin(psi - psi_tar)
     (rad/s). Attractor at psi_tar with slope -lambda_tar, repeller at psi_tar + pi; range 360 deg."""
@@ -100,8 +101,15 @@ class Repeller(NamedTuple):
     d_m: float
 
 
-def obstacle_repeller(psi_obs: float, d_centre_m: float, r_obstacle_m: float, r_airship_m: float,
-                      beta1: float, beta2_m: float, d_max_m: float) -> Repeller:
+def obstacle_repeller(
+    psi_obs: float,
+    d_centre_m: float,
+    r_obstacle_m: float,
+    r_airship_m: float,
+    beta1: float,
+    beta2_m: float,
+    d_max_m: float,
+) -> Repeller:
     """Repeller of a round obstacle (radius r_obstacle_m, centre d_centre_m away in direction
     psi_obs) for an airship of half-width r_airship_m (note 2.1, airship adaptations): clearance
     d = d_c - R_o - R_airship, strength from obstacle_strength, width from obstacle_width with
@@ -148,6 +156,7 @@ def noise_increment(xi: float, q_rad2ps: float, dt_s: float) -> float:
 # Followers: column, oblique, line
 # ---------------------------------------------------------------------------------------------
 
+
 def f_col(psi: float, gamma: float, lambda_col: float) -> float:
     """Column formation (eq. 17), rad/s: -lambda_col * sin(psi_i - gamma_i). Attractor at gamma_i,
     the direction at which the follower sees its leader (the text after eq. 17 says psi_i; note 4
@@ -178,8 +187,15 @@ def oblique_directions(gamma: float, dgamma_d: float) -> tuple[float, float]:
     return psi_d - s * math.pi / 4.0, psi_d + s * math.pi / 4.0
 
 
-def f_oblique(psi: float, gamma: float, l_m: float, l_d_m: float, dgamma_d: float,
-              lambda_obl: float, mu_m: float) -> float:
+def f_oblique(
+    psi: float,
+    gamma: float,
+    l_m: float,
+    l_d_m: float,
+    dgamma_d: float,
+    lambda_obl: float,
+    mu_m: float,
+) -> float:
     """Oblique formation (eqs. 19-24, sign-corrected), rad/s:
     -lambda_obl [w_a(l) sin(psi - gamma_attract) + w_r(l) sin(psi - gamma_repel)].
     Resultant attractor psi* = gamma + dgamma_d - s atan(tanh((l - l_d) / (2 mu))) (see
@@ -190,8 +206,15 @@ def f_oblique(psi: float, gamma: float, l_m: float, l_d_m: float, dgamma_d: floa
     return -lambda_obl * (w_a * math.sin(psi - g_att) + w_r * math.sin(psi - g_rep))
 
 
-def f_line(psi: float, gamma: float, l_m: float, l_d_m: float, dgamma_d: float,
-           lambda_obl: float, mu_m: float) -> float:
+def f_line(
+    psi: float,
+    gamma: float,
+    l_m: float,
+    l_d_m: float,
+    dgamma_d: float,
+    lambda_obl: float,
+    mu_m: float,
+) -> float:
     """Line formation heading (Sec. 3.3): f_oblique with dgamma_d = +-pi/2 (NED: +pi/2 = follower on
     the leader's right). Raises ValueError for any other dgamma_d."""
     if abs(abs(dgamma_d) - math.pi / 2.0) > 1e-9:
@@ -199,8 +222,16 @@ def f_line(psi: float, gamma: float, l_m: float, l_d_m: float, dgamma_d: float,
     return f_oblique(psi, gamma, l_m, l_d_m, dgamma_d, lambda_obl, mu_m)
 
 
-def f_formation(psi: float, gamma: float, l_m: float, l_d_m: float, dgamma_d: float,
-                lambda_col: float, lambda_obl: float, mu_m: float) -> float:
+def f_formation(
+    psi: float,
+    gamma: float,
+    l_m: float,
+    l_d_m: float,
+    dgamma_d: float,
+    lambda_col: float,
+    lambda_obl: float,
+    mu_m: float,
+) -> float:
     """Formation-keeping term of a follower (rad/s): f_col (eq. 17) for dgamma_d = 0, otherwise
     f_oblique (eqs. 19-24 corrected; the line is the case |dgamma_d| = pi/2)."""
     if dgamma_d == 0.0:
@@ -208,7 +239,9 @@ def f_formation(psi: float, gamma: float, l_m: float, l_d_m: float, dgamma_d: fl
     return f_oblique(psi, gamma, l_m, l_d_m, dgamma_d, lambda_obl, mu_m)
 
 
-def oblique_attractor(gamma: float, l_m: float, l_d_m: float, dgamma_d: float, mu_m: float) -> float:
+def oblique_attractor(
+    gamma: float, l_m: float, l_d_m: float, dgamma_d: float, mu_m: float
+) -> float:
     """Closed-form attractor of f_oblique (note 3.4, checked there numerically), rad (wrapped):
     gamma + dgamma_d - s * atan(tanh((l - l_d) / (2 mu)))."""
     s = math.copysign(1.0, dgamma_d) if dgamma_d != 0.0 else 0.0

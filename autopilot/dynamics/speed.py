@@ -22,7 +22,9 @@ def clip_speed(v_mps: float, v_min_mps: float, v_max_mps: float) -> float:
     return min(max(v_mps, v_min_mps), v_max_mps)
 
 
-def path_speed_term(v_mps: float, v_k_mps: float, c_k: float, sigma_v_mps: float | None = None) -> float:
+def path_speed_term(
+    v_mps: float, v_k_mps: float, c_k: float, sigma_v_mps: float | None = None
+) -> float:
     """One path-speed contribution g_k (IECON'98 eq. 9; note 2.3), m/s^2:
     -c_k (v - V_k) exp(-(v - V_k)^2 / (2 sigma_v^2)). sigma_v = None drops the Gaussian window
     (plain linear relaxation), as the note advises: a window narrower than the speed range lets v
@@ -64,19 +66,35 @@ def speed_switch(u_potential: float, u_scale: float, sharpness: float) -> float:
     return math.atan(sharpness * u_potential / u_scale) / math.pi
 
 
-def speed_rate(v_mps: float, v_obs_mps: float, v_goal_mps: float, alpha: float,
-               c_v_obs: float, c_v_goal: float, sigma_v_mps: float | None = None) -> float:
+def speed_rate(
+    v_mps: float,
+    v_obs_mps: float,
+    v_goal_mps: float,
+    alpha: float,
+    c_v_obs: float,
+    c_v_goal: float,
+    sigma_v_mps: float | None = None,
+) -> float:
     """dv/dt = g_obs + g_goal (IECON'98 eq. 8; note 2.3 for the lead with V_goal = V_tar, note 3.6
     for followers with V_goal = v_d,form), m/s^2, with c_obs = c_v,obs (1/2 + alpha) and
     c_goal = c_v,goal (1/2 - alpha)."""
     c_obs = c_v_obs * (0.5 + alpha)
     c_goal = c_v_goal * (0.5 - alpha)
-    return (path_speed_term(v_mps, v_obs_mps, c_obs, sigma_v_mps)
-            + path_speed_term(v_mps, v_goal_mps, c_goal, sigma_v_mps))
+    return path_speed_term(v_mps, v_obs_mps, c_obs, sigma_v_mps) + path_speed_term(
+        v_mps, v_goal_mps, c_goal, sigma_v_mps
+    )
 
 
-def follower_speed(v_j_mps: float, l_m: float, l_d_m: float, gamma: float, psi_j: float,
-                   dgamma_d: float, t2c_s: float, v_drift_gamma_mps: float = 0.0) -> float:
+def follower_speed(
+    v_j_mps: float,
+    l_m: float,
+    l_d_m: float,
+    gamma: float,
+    psi_j: float,
+    dgamma_d: float,
+    t2c_s: float,
+    v_drift_gamma_mps: float = 0.0,
+) -> float:
     """Desired follower speed in column and oblique (eq. 18 corrected; note 3.3, 3.4, 4 item 5), m/s:
 
         v_d = [ v_j cos(psi_j - gamma) - w_gamma + (l - l_d) / T2c ] / cos(dgamma_d)
@@ -94,7 +112,9 @@ def follower_speed(v_j_mps: float, l_m: float, l_d_m: float, gamma: float, psi_j
     gives v_j at l = l_d. The leader's radial motion (cos(psi_j - gamma)) is fed forward, so a
     turning leader leaves no steady distance error. Valid for |dgamma_d| < pi/2 (the formation
     matrix allows <= 75 deg); not clipped (see clip_speed)."""
-    return (v_j_mps * math.cos(psi_j - gamma) - v_drift_gamma_mps + (l_m - l_d_m) / t2c_s) / math.cos(dgamma_d)
+    return (
+        v_j_mps * math.cos(psi_j - gamma) - v_drift_gamma_mps + (l_m - l_d_m) / t2c_s
+    ) / math.cos(dgamma_d)
 
 
 def line_speed(v_j_mps: float, gamma: float, psi_j: float, k_v: float) -> float:

@@ -53,53 +53,121 @@ def relaxation_time(rate_per_s: float) -> float:
 
 def _at_least(parameter: str, value: float, bound: float, rule: str, what: str) -> None:
     if value < bound * (1.0 - _REL_TOL):
-        raise TimescaleError(parameter, rule, f"{parameter} = {value:.6g} must be >= {bound:.6g} ({what})")
+        raise TimescaleError(
+            parameter, rule, f"{parameter} = {value:.6g} must be >= {bound:.6g} ({what})"
+        )
 
 
-def check_timescales(*, dt_s: float, lambda_obs: float, lambda_col: float, lambda_obl: float,
-                     lambda_tar: float, c_v_obs: float, c_v_form: float, c_v_tar: float,
-                     lambda_z: float, t2c_obs_s: float, t2c_form_s: float, t2c_tar_s: float,
-                     separation: float = DEFAULT_SEPARATION,
-                     step_ratio: float = DEFAULT_STEP_RATIO) -> None:
+def check_timescales(
+    *,
+    dt_s: float,
+    lambda_obs: float,
+    lambda_col: float,
+    lambda_obl: float,
+    lambda_tar: float,
+    c_v_obs: float,
+    c_v_form: float,
+    c_v_tar: float,
+    lambda_z: float,
+    t2c_obs_s: float,
+    t2c_form_s: float,
+    t2c_tar_s: float,
+    separation: float = DEFAULT_SEPARATION,
+    step_ratio: float = DEFAULT_STEP_RATIO,
+) -> None:
     """Raise TimescaleError naming the first parameter that breaks a rule (module docstring).
     Rates in 1/s, times in s. lambda_obs is beta1 = lambda_obs,max."""
     values = {
-        "dt_s": dt_s, "lambda_obs": lambda_obs, "lambda_col": lambda_col, "lambda_obl": lambda_obl,
-        "lambda_tar": lambda_tar, "c_v_obs": c_v_obs, "c_v_form": c_v_form, "c_v_tar": c_v_tar,
-        "lambda_z": lambda_z, "t2c_obs_s": t2c_obs_s, "t2c_form_s": t2c_form_s, "t2c_tar_s": t2c_tar_s,
+        "dt_s": dt_s,
+        "lambda_obs": lambda_obs,
+        "lambda_col": lambda_col,
+        "lambda_obl": lambda_obl,
+        "lambda_tar": lambda_tar,
+        "c_v_obs": c_v_obs,
+        "c_v_form": c_v_form,
+        "c_v_tar": c_v_tar,
+        "lambda_z": lambda_z,
+        "t2c_obs_s": t2c_obs_s,
+        "t2c_form_s": t2c_form_s,
+        "t2c_tar_s": t2c_tar_s,
     }
     for name, value in values.items():
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-            raise TimescaleError(name, RULE_POSITIVE, f"{name} = {value!r} is not a finite number > 0")
+            raise TimescaleError(
+                name, RULE_POSITIVE, f"{name} = {value!r} is not a finite number > 0"
+            )
 
     form_fast = max(lambda_col, lambda_obl)
     form_slow = min(lambda_col, lambda_obl / math.sqrt(2.0))
     form_fast_name = "lambda_col" if lambda_col >= lambda_obl else "lambda_obl"
 
-    _at_least("lambda_obs", lambda_obs, separation * form_fast, RULE_OBSTACLE_OVER_FORMATION,
-              f"{separation:g} x {form_fast_name} = {form_fast:.6g}")
+    _at_least(
+        "lambda_obs",
+        lambda_obs,
+        separation * form_fast,
+        RULE_OBSTACLE_OVER_FORMATION,
+        f"{separation:g} x {form_fast_name} = {form_fast:.6g}",
+    )
     slow_name = "lambda_col" if lambda_col <= lambda_obl / math.sqrt(2.0) else "lambda_obl"
-    _at_least(slow_name, form_slow, separation * lambda_tar, RULE_FORMATION_OVER_TARGET,
-              f"slowest formation rate {form_slow:.6g} vs {separation:g} x lambda_tar = {lambda_tar:.6g}")
+    _at_least(
+        slow_name,
+        form_slow,
+        separation * lambda_tar,
+        RULE_FORMATION_OVER_TARGET,
+        f"slowest formation rate {form_slow:.6g} vs {separation:g} x lambda_tar = {lambda_tar:.6g}",
+    )
 
-    _at_least("c_v_obs", c_v_obs, separation * lambda_obs, RULE_SPEED_OVER_HEADING,
-              f"{separation:g} x lambda_obs")
-    _at_least("c_v_form", c_v_form, separation * form_fast, RULE_SPEED_OVER_HEADING,
-              f"{separation:g} x {form_fast_name}")
-    _at_least("c_v_tar", c_v_tar, separation * lambda_tar, RULE_SPEED_OVER_HEADING,
-              f"{separation:g} x lambda_tar")
+    _at_least(
+        "c_v_obs",
+        c_v_obs,
+        separation * lambda_obs,
+        RULE_SPEED_OVER_HEADING,
+        f"{separation:g} x lambda_obs",
+    )
+    _at_least(
+        "c_v_form",
+        c_v_form,
+        separation * form_fast,
+        RULE_SPEED_OVER_HEADING,
+        f"{separation:g} x {form_fast_name}",
+    )
+    _at_least(
+        "c_v_tar",
+        c_v_tar,
+        separation * lambda_tar,
+        RULE_SPEED_OVER_HEADING,
+        f"{separation:g} x lambda_tar",
+    )
 
-    _at_least("t2c_obs_s", t2c_obs_s, separation / lambda_obs, RULE_T2C_OVER_HEADING,
-              f"{separation:g} x 1/lambda_obs")
-    _at_least("t2c_form_s", t2c_form_s, separation / form_slow, RULE_T2C_OVER_HEADING,
-              f"{separation:g} x slowest formation relaxation time {1.0 / form_slow:.6g} s")
-    _at_least("t2c_tar_s", t2c_tar_s, separation / lambda_tar, RULE_T2C_OVER_HEADING,
-              f"{separation:g} x 1/lambda_tar")
+    _at_least(
+        "t2c_obs_s",
+        t2c_obs_s,
+        separation / lambda_obs,
+        RULE_T2C_OVER_HEADING,
+        f"{separation:g} x 1/lambda_obs",
+    )
+    _at_least(
+        "t2c_form_s",
+        t2c_form_s,
+        separation / form_slow,
+        RULE_T2C_OVER_HEADING,
+        f"{separation:g} x slowest formation relaxation time {1.0 / form_slow:.6g} s",
+    )
+    _at_least(
+        "t2c_tar_s",
+        t2c_tar_s,
+        separation / lambda_tar,
+        RULE_T2C_OVER_HEADING,
+        f"{separation:g} x 1/lambda_tar",
+    )
 
     rates = {k: v for k, v in values.items() if not k.startswith(("dt", "t2c"))}
     fastest = max(rates, key=lambda k: rates[k])
     tau_min = relaxation_time(rates[fastest])
     if dt_s > tau_min / step_ratio * (1.0 + _REL_TOL):
-        raise TimescaleError("dt_s", RULE_STEP,
-                             f"dt_s = {dt_s:.6g} s must be <= {tau_min / step_ratio:.6g} s "
-                             f"(tau of {fastest} = {tau_min:.6g} s / {step_ratio:g})")
+        raise TimescaleError(
+            "dt_s",
+            RULE_STEP,
+            f"dt_s = {dt_s:.6g} s must be <= {tau_min / step_ratio:.6g} s "
+            f"(tau of {fastest} = {tau_min:.6g} s / {step_ratio:g})",
+        )

@@ -19,7 +19,9 @@ def test_follower_with_positive_dh_settles_above_its_leader() -> None:
     assert rate(110.0) == 0.0
     assert (rate(110.0 + 1e-6) - rate(110.0 - 1e-6)) / 2e-6 == pytest.approx(-lam)
     assert _settle(rate, 100.0) == pytest.approx(110.0, abs=0.01)
-    assert _settle(lambda h: alt.follower_altitude_rate(h, h_leader, -15.0, lam), 100.0) == pytest.approx(85.0, abs=0.01)
+    assert _settle(
+        lambda h: alt.follower_altitude_rate(h, h_leader, -15.0, lam), 100.0
+    ) == pytest.approx(85.0, abs=0.01)
 
 
 def test_printed_eq16_with_z_as_altitude_settles_below() -> None:
@@ -29,4 +31,6 @@ def test_printed_eq16_with_z_as_altitude_settles_below() -> None:
 
 
 def test_lead_settles_at_the_formation_altitude() -> None:
-    assert _settle(lambda h: alt.lead_altitude_rate(h, 120.0, 0.1), 60.0) == pytest.approx(120.0, abs=0.01)
+    assert _settle(lambda h: alt.lead_altitude_rate(h, 120.0, 0.1), 60.0) == pytest.approx(
+        120.0, abs=0.01
+    )

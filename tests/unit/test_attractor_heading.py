@@ -1,6 +1,7 @@
 """Heading dynamics: fixed points where the paper puts them, their stability (sign of dF/dpsi),
 the oblique attractor on both sides and its shift with distance, and the gap/go-around bifurcation."""
 
+import itertools
 import math
 import random
 
@@ -18,7 +19,7 @@ def fixed_points(f, n: int = 720) -> list[tuple[float, float]]:
     """All zeros of f on (-pi, pi] with the slope there (zeros where f jumps are skipped)."""
     grid = [-math.pi + 2.0 * math.pi * k / n for k in range(n + 1)]
     out = []
-    for a, b in zip(grid[:-1], grid[1:]):
+    for a, b in itertools.pairwise(grid):
         fa, fb = f(a), f(b)
         if fa == 0.0:
             out.append(a)
@@ -45,7 +46,9 @@ def test_wrap_range() -> None:
     for a in (-7.0, -math.pi, 0.0, math.pi, 3.5, 100.0):
         w = hd.wrap(a)
         assert -math.pi < w <= math.pi
-        assert math.sin(w) == pytest.approx(math.sin(a)) and math.cos(w) == pytest.approx(math.cos(a))
+        assert math.sin(w) == pytest.approx(math.sin(a)) and math.cos(w) == pytest.approx(
+            math.cos(a)
+        )
 
 
 def test_obstacle_is_a_repeller_whose_strength_and_width_grow_as_it_comes_closer() -> None:
@@ -63,7 +66,9 @@ def test_obstacle_is_a_repeller_whose_strength_and_width_grow_as_it_comes_closer
     assert abs(f(1.0 + 3.0 * near.sigma)) < 0.02 * near.lambda_obs
 
 
-def test_obstacle_straight_ahead_splits_the_target_attractor_into_pass_left_and_pass_right() -> None:
+def test_obstacle_straight_ahead_splits_the_target_attractor_into_pass_left_and_pass_right() -> (
+    None
+):
     rep = hd.obstacle_repeller(0.0, 40.0, 10.0, 5.0, 0.5, 30.0, 100.0)
     f = lambda p: hd.f_tar(p, 0.0, 0.08) + hd.f_obs(p, rep.psi_obs, rep.lambda_obs, rep.sigma)
     assert slope(f, 0.0) > 0.0  # the target direction has become a repeller
@@ -78,8 +83,10 @@ def _gap_dynamics(gap_m: float, r_o: float = 8.0, d_ahead: float = 30.0, r_margi
     with gap_m between their edges; r_margin = airship half-width + safety margin."""
     y = r_o + gap_m / 2.0
     d_c = math.hypot(d_ahead, y)
-    reps = [hd.obstacle_repeller(s * math.atan2(y, d_ahead), d_c, r_o, r_margin, 0.5, 30.0, 100.0)
-            for s in (1.0, -1.0)]
+    reps = [
+        hd.obstacle_repeller(s * math.atan2(y, d_ahead), d_c, r_o, r_margin, 0.5, 30.0, 100.0)
+        for s in (1.0, -1.0)
+    ]
     return lambda p: hd.f_tar(p, 0.0, 0.08) + hd.f_obs_sum(p, reps)
 
 
@@ -95,7 +102,9 @@ def _gap_threshold(**kw) -> float:
 
 @pytest.mark.parametrize("d_ahead", [20.0, 30.0, 40.0])
 @pytest.mark.parametrize("r_o", [2.0, 8.0])
-def test_two_close_obstacles_merge_into_one_repeller_and_a_wide_gap_is_flown_through(d_ahead: float, r_o: float) -> None:
+def test_two_close_obstacles_merge_into_one_repeller_and_a_wide_gap_is_flown_through(
+    d_ahead: float, r_o: float
+) -> None:
     r_air, margin = 5.0, 3.0
     threshold = _gap_threshold(r_o=r_o, d_ahead=d_ahead, r_margin=r_air + margin)
     # With the safety margin a gap is flown through only when it is wider than the airship.
@@ -108,7 +117,9 @@ def test_two_close_obstacles_merge_into_one_repeller_and_a_wide_gap_is_flown_thr
     assert any(abs(a) < 1e-6 for a in attractors(opened))
 
 
-def test_without_a_safety_margin_the_target_attractor_opens_gaps_narrower_than_the_airship() -> None:
+def test_without_a_safety_margin_the_target_attractor_opens_gaps_narrower_than_the_airship() -> (
+    None
+):
     """Why the controller adds obstacle_margin_m: IECON's half-vehicle margin alone is not enough
     once the target attractor is superposed."""
     assert _gap_threshold(r_o=8.0, d_ahead=30.0, r_margin=5.0) < 10.0
@@ -135,23 +146,29 @@ def test_column_attractor_is_the_leader_direction(gamma: float) -> None:
 
 
 @pytest.mark.parametrize("dgamma_deg", [45.0, -45.0, 90.0, -90.0, 20.0, -70.0])
-def test_oblique_attractor_sits_at_gamma_plus_dgamma_at_the_desired_distance(dgamma_deg: float) -> None:
+def test_oblique_attractor_sits_at_gamma_plus_dgamma_at_the_desired_distance(
+    dgamma_deg: float,
+) -> None:
     gamma, dg, l_d, mu = 2.5, math.radians(dgamma_deg), 30.0, 3.0
     f = lambda p: hd.f_oblique(p, gamma, l_d, l_d, dg, 0.25, mu)
     att = attractors(f)
     assert len(att) == 1
     assert hd.wrap(att[0] - (gamma + dg)) == pytest.approx(0.0, abs=1e-9)
-    assert slope(f, att[0]) == pytest.approx(-hd.oblique_relaxation_rate(l_d, l_d, 0.25, mu), rel=1e-5)
+    assert slope(f, att[0]) == pytest.approx(
+        -hd.oblique_relaxation_rate(l_d, l_d, 0.25, mu), rel=1e-5
+    )
     assert slope(f, att[0]) == pytest.approx(-0.25 / math.sqrt(2.0), rel=1e-5)
 
 
 @pytest.mark.parametrize("dgamma_deg", [45.0, -45.0, 90.0, -90.0])
-def test_oblique_attractor_turns_toward_the_leader_when_too_far_and_away_when_too_close(dgamma_deg: float) -> None:
+def test_oblique_attractor_turns_toward_the_leader_when_too_far_and_away_when_too_close(
+    dgamma_deg: float,
+) -> None:
     """Both sides: too far -> heading closer to the leader's bearing gamma; too close -> further."""
     gamma, dg, l_d, mu, lam = -0.7, math.radians(dgamma_deg), 30.0, 3.0, 0.25
     previous_offset = None
     for l in (20.0, 26.0, 29.0, 30.0, 31.0, 34.0, 40.0):
-        f = lambda p: hd.f_oblique(p, gamma, l, l_d, dg, lam, mu)
+        f = lambda p, l=l: hd.f_oblique(p, gamma, l, l_d, dg, lam, mu)
         (psi_star,) = attractors(f)
         assert slope(f, psi_star) < 0.0
         assert psi_star == pytest.approx(hd.oblique_attractor(gamma, l, l_d, dg, mu), abs=1e-9)
@@ -173,7 +190,10 @@ def test_the_printed_oblique_signs_turn_the_wrong_way_on_the_left_side() -> None
     w_a, w_r = hd.oblique_weights(l, l_d, mu)
 
     def printed(p: float) -> float:
-        return -lam * (w_a * math.sin(p - (gamma + dg - math.pi / 4)) + w_r * math.sin(p - (gamma + dg + math.pi / 4)))
+        return -lam * (
+            w_a * math.sin(p - (gamma + dg - math.pi / 4))
+            + w_r * math.sin(p - (gamma + dg + math.pi / 4))
+        )
 
     (psi_printed,) = attractors(printed)
     (psi_fixed,) = attractors(lambda p: hd.f_oblique(p, gamma, l, l_d, dg, lam, mu))
@@ -182,7 +202,9 @@ def test_the_printed_oblique_signs_turn_the_wrong_way_on_the_left_side() -> None
 
 
 def test_line_heading_requires_ninety_degrees() -> None:
-    assert hd.f_line(0.1, 0.0, 30.0, 30.0, math.pi / 2, 0.25, 3.0) == hd.f_oblique(0.1, 0.0, 30.0, 30.0, math.pi / 2, 0.25, 3.0)
+    assert hd.f_line(0.1, 0.0, 30.0, 30.0, math.pi / 2, 0.25, 3.0) == hd.f_oblique(
+        0.1, 0.0, 30.0, 30.0, math.pi / 2, 0.25, 3.0
+    )
     with pytest.raises(ValueError):
         hd.f_line(0.1, 0.0, 30.0, 30.0, math.pi / 4, 0.25, 3.0)
 

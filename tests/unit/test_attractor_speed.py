@@ -1,6 +1,7 @@
 """Path-speed dynamics: where the fixed points sit (V_obs, V_tar, formation speed), their
 stability, the lead stopping short of its target, and the follower and line speed laws."""
 
+import itertools
 import math
 
 import pytest
@@ -11,7 +12,7 @@ from autopilot.dynamics import speed as sp
 
 def test_each_speed_term_is_a_stable_fixed_point_at_its_speed() -> None:
     for sigma in (None, 10.0):
-        g = lambda v: sp.path_speed_term(v, 3.0, 2.0, sigma)
+        g = lambda v, sigma=sigma: sp.path_speed_term(v, 3.0, 2.0, sigma)
         assert g(3.0) == 0.0
         assert (g(3.0 + 1e-6) - g(3.0 - 1e-6)) / 2e-6 == pytest.approx(-2.0, rel=1e-6)
         assert g(1.0) > 0.0 > g(5.0)
@@ -56,7 +57,7 @@ def test_speed_switches_to_the_obstacle_regime_when_heading_into_an_obstacle() -
     sweep = [v_star(0.05 * k) for k in range(25)]
     assert sweep[0] == pytest.approx(v_obs, abs=0.05 * (v_tar - v_obs))  # heading at the obstacle
     assert sweep[-1] == pytest.approx(v_tar, abs=0.05 * (v_tar - v_obs))  # heading well clear of it
-    assert all(b >= a - 1e-12 for a, b in zip(sweep, sweep[1:]))
+    assert all(b >= a - 1e-12 for a, b in itertools.pairwise(sweep))
 
 
 def test_no_obstacle_gives_the_goal_term_its_full_strength() -> None:
@@ -66,10 +67,14 @@ def test_no_obstacle_gives_the_goal_term_its_full_strength() -> None:
 
 
 @pytest.mark.parametrize("dgamma_deg", [0.0, 30.0, -30.0, 45.0, -45.0, 75.0, -75.0])
-def test_follower_speed_equals_leader_speed_in_formation_and_closes_range_at_one_over_t2c(dgamma_deg: float) -> None:
+def test_follower_speed_equals_leader_speed_in_formation_and_closes_range_at_one_over_t2c(
+    dgamma_deg: float,
+) -> None:
     dg, v_j, l_d, t2c = math.radians(dgamma_deg), 4.0, 30.0, 20.0
     psi_j = 0.3
-    gamma = psi_j - dg  # in formation the follower flies psi_j and sees the leader at psi_j - dgamma
+    gamma = (
+        psi_j - dg
+    )  # in formation the follower flies psi_j and sees the leader at psi_j - dgamma
     assert sp.follower_speed(v_j, l_d, l_d, gamma, psi_j, dg, t2c) == pytest.approx(v_j)
     for l in (20.0, 29.0, 31.0, 45.0):
         v_d = sp.follower_speed(v_j, l, l_d, gamma, psi_j, dg, t2c)
@@ -80,7 +85,9 @@ def test_follower_speed_equals_leader_speed_in_formation_and_closes_range_at_one
 def test_column_speed_is_the_printed_first_branch_and_continuous_where_the_print_jumps() -> None:
     v_j, l_d, t2c = 4.0, 30.0, 20.0
     for l in (30.0, 35.0, 60.0):
-        assert sp.follower_speed(v_j, l, l_d, 0.0, 0.0, 0.0, t2c) == pytest.approx(v_j - (l_d - l) / t2c)
+        assert sp.follower_speed(v_j, l, l_d, 0.0, 0.0, 0.0, t2c) == pytest.approx(
+            v_j - (l_d - l) / t2c
+        )
     below = sp.follower_speed(v_j, l_d - 1e-6, l_d, 0.0, 0.0, 0.0, t2c)
     above = sp.follower_speed(v_j, l_d + 1e-6, l_d, 0.0, 0.0, 0.0, t2c)
     assert abs(above - below) < 1e-6
@@ -89,7 +96,9 @@ def test_column_speed_is_the_printed_first_branch_and_continuous_where_the_print
 
 
 @pytest.mark.parametrize("side", [1.0, -1.0])
-def test_line_speed_holds_abeam_accelerates_when_behind_and_decelerates_when_ahead(side: float) -> None:
+def test_line_speed_holds_abeam_accelerates_when_behind_and_decelerates_when_ahead(
+    side: float,
+) -> None:
     v_j, k_v, psi_j = 4.0, 1.0, 0.8
     abeam = psi_j - side * math.pi / 2
     assert sp.line_speed(v_j, abeam, psi_j, k_v) == pytest.approx(v_j)
@@ -97,19 +106,33 @@ def test_line_speed_holds_abeam_accelerates_when_behind_and_decelerates_when_ahe
     assert sp.line_speed(v_j, abeam + side * 0.2, psi_j, k_v) > v_j
     assert sp.line_speed(v_j, abeam - side * 0.2, psi_j, k_v) < v_j
     eps = 1e-7
-    assert sp.line_speed(v_j, abeam + eps, psi_j, k_v) == pytest.approx(sp.line_speed(v_j, abeam - eps, psi_j, k_v), abs=1e-5)
+    assert sp.line_speed(v_j, abeam + eps, psi_j, k_v) == pytest.approx(
+        sp.line_speed(v_j, abeam - eps, psi_j, k_v), abs=1e-5
+    )
 
 
 def test_printed_eq25_matches_the_unified_law_on_world_axes_and_jumps_off_them() -> None:
     for psi_j in (0.0, math.pi / 2, math.pi, -math.pi / 2):
         for k in range(24):
             gamma = -math.pi + k * math.pi / 12 + 0.01
-            assert sp.line_speed_eq25(4.0, gamma, psi_j, 1.0) == pytest.approx(sp.line_speed(4.0, gamma, psi_j, 1.0))
+            assert sp.line_speed_eq25(4.0, gamma, psi_j, 1.0) == pytest.approx(
+                sp.line_speed(4.0, gamma, psi_j, 1.0)
+            )
     gamma = math.radians(45.0) - math.pi / 2 + 0.3
-    jump = abs(sp.line_speed_eq25(4.0, gamma, math.radians(44.0), 1.0) - sp.line_speed_eq25(4.0, gamma, math.radians(46.0), 1.0))
-    smooth = abs(sp.line_speed(4.0, gamma, math.radians(44.0), 1.0) - sp.line_speed(4.0, gamma, math.radians(46.0), 1.0))
+    jump = abs(
+        sp.line_speed_eq25(4.0, gamma, math.radians(44.0), 1.0)
+        - sp.line_speed_eq25(4.0, gamma, math.radians(46.0), 1.0)
+    )
+    smooth = abs(
+        sp.line_speed(4.0, gamma, math.radians(44.0), 1.0)
+        - sp.line_speed(4.0, gamma, math.radians(46.0), 1.0)
+    )
     assert jump > 10.0 * smooth
 
 
 def test_clip_speed() -> None:
-    assert sp.clip_speed(-1.0, 0.0, 8.0) == 0.0 and sp.clip_speed(9.0, 0.0, 8.0) == 8.0 and sp.clip_speed(3.0, 0.0, 8.0) == 3.0
+    assert (
+        sp.clip_speed(-1.0, 0.0, 8.0) == 0.0
+        and sp.clip_speed(9.0, 0.0, 8.0) == 8.0
+        and sp.clip_speed(3.0, 0.0, 8.0) == 3.0
+    )

@@ -4,9 +4,20 @@ import pytest
 
 from autopilot.dynamics import timescales as ts
 
-GOOD = dict(dt_s=0.1, lambda_obs=0.5, lambda_col=0.25, lambda_obl=0.25, lambda_tar=0.08,
-            c_v_obs=2.0, c_v_form=1.0, c_v_tar=0.4, lambda_z=0.1,
-            t2c_obs_s=10.0, t2c_form_s=20.0, t2c_tar_s=40.0)
+GOOD = {
+    "dt_s": 0.1,
+    "lambda_obs": 0.5,
+    "lambda_col": 0.25,
+    "lambda_obl": 0.25,
+    "lambda_tar": 0.08,
+    "c_v_obs": 2.0,
+    "c_v_form": 1.0,
+    "c_v_tar": 0.4,
+    "lambda_z": 0.1,
+    "t2c_obs_s": 10.0,
+    "t2c_form_s": 20.0,
+    "t2c_tar_s": 40.0,
+}
 
 
 def test_the_default_set_passes() -> None:

@@ -23,7 +23,9 @@ LEADER = LeaderState((40.0, -10.0, -105.0), 0.1, (4.0, 0.4, 0.0), 105.0)
 
 
 def test_defaults_satisfy_the_time_scale_rules_and_from_dict_reads_degrees() -> None:
-    p = ControllerParams.from_dict({"heading_leash_deg": 30.0, "lambda_tar": 0.05, "sigma_v_mps": 20.0})
+    p = ControllerParams.from_dict(
+        {"heading_leash_deg": 30.0, "lambda_tar": 0.05, "sigma_v_mps": 20.0}
+    )
     assert p.heading_leash_rad == pytest.approx(math.radians(30.0))
     assert p.lambda_tar == 0.05 and p.sigma_v_mps == 20.0
     assert ControllerParams.from_dict({}) == ControllerParams()
@@ -116,14 +118,19 @@ def test_heading_reference_stays_on_a_leash_around_the_measured_heading() -> Non
     behind = LeaderState((-40.0, 0.0, -100.0), math.pi, (-4.0, 0.0, 0.0), 100.0)
     for _ in range(200):
         ref = ctl.step(0.1, OWN, behind)  # the airship never turns: the reference must not run off
-        assert abs(math.remainder(ref.psi_d_rad - OWN.psi_rad, 2 * math.pi)) <= math.radians(20.0) + 1e-9
+        assert (
+            abs(math.remainder(ref.psi_d_rad - OWN.psi_rad, 2 * math.pi))
+            <= math.radians(20.0) + 1e-9
+        )
 
 
 def test_none_holds_heading_speed_and_altitude() -> None:
     ctl = FormationController(FormationRow(1, 30.0, 0.0, 0.0))
     first = ctl.step(0.1, OWN, None)
     later = ctl.step(5.0, OWN, None)
-    assert first.psi_d_rad == pytest.approx(OWN.psi_rad) and later.psi_d_rad == pytest.approx(OWN.psi_rad)
+    assert first.psi_d_rad == pytest.approx(OWN.psi_rad) and later.psi_d_rad == pytest.approx(
+        OWN.psi_rad
+    )
     assert later.u_d_mps == pytest.approx(OWN.u_mps) and later.h_d_up_m == pytest.approx(OWN.h_up_m)
 
 

@@ -38,11 +38,20 @@ class Unicycle:
     report_velocity: bool = False
 
     def v_ned(self) -> tuple[float, float, float]:
-        return (self.u * math.cos(self.psi) + self.wind_ne[0], self.u * math.sin(self.psi) + self.wind_ne[1], 0.0)
+        return (
+            self.u * math.cos(self.psi) + self.wind_ne[0],
+            self.u * math.sin(self.psi) + self.wind_ne[1],
+            0.0,
+        )
 
     def own(self) -> OwnState:
-        return OwnState((self.n, self.e, -self.h), self.psi, self.u, self.h,
-                        self.v_ned() if self.report_velocity else None)
+        return OwnState(
+            (self.n, self.e, -self.h),
+            self.psi,
+            self.u,
+            self.h,
+            self.v_ned() if self.report_velocity else None,
+        )
 
     def follow(self, ref: FormationReferences, dt: float) -> None:
         self.psi = wrap(self.psi + dt * (ref.r_ff_radps + wrap(ref.psi_d_rad - self.psi) / TAU_PSI))
@@ -65,9 +74,16 @@ class ScriptedLeader:
     wind_ne: tuple[float, float] = (0.0, 0.0)
 
     def state(self) -> LeaderState:
-        return LeaderState((self.n, self.e, -self.h), self.psi,
-                           (self.v * math.cos(self.psi) + self.wind_ne[0],
-                            self.v * math.sin(self.psi) + self.wind_ne[1], 0.0), self.h)
+        return LeaderState(
+            (self.n, self.e, -self.h),
+            self.psi,
+            (
+                self.v * math.cos(self.psi) + self.wind_ne[0],
+                self.v * math.sin(self.psi) + self.wind_ne[1],
+                0.0,
+            ),
+            self.h,
+        )
 
     def advance(self, dt: float) -> None:
         self.psi = wrap(self.psi + dt * self.omega)
@@ -75,7 +91,9 @@ class ScriptedLeader:
         self.e += dt * (self.v * math.sin(self.psi) + self.wind_ne[1])
 
 
-def formation_errors(f: Unicycle, lead: ScriptedLeader, l_d: float, dgamma: float) -> tuple[float, float, float]:
+def formation_errors(
+    f: Unicycle, lead: ScriptedLeader, l_d: float, dgamma: float
+) -> tuple[float, float, float]:
     """(relative distance error, bearing error in deg, position to the leader's right in m)."""
     dn, de = lead.n - f.n, lead.e - f.e
     l = math.hypot(dn, de)
@@ -84,20 +102,41 @@ def formation_errors(f: Unicycle, lead: ScriptedLeader, l_d: float, dgamma: floa
     return abs(l - l_d) / l_d, math.degrees(abs(wrap(gamma - lead.psi + dgamma))), right
 
 
-def fly_follower(dgamma_deg: float, omega: float, t_end: float = 140.0, t_settle: float = 100.0,
-                 l_d: float = 30.0, dh: float = 0.0, noise_seed: int | None = None,
-                 start: tuple[float, float, float] = (1.3, 20.0, 20.0),
-                 wind_ne: tuple[float, float] = (0.0, 0.0), report_velocity: bool = False) -> dict[str, float]:
+def fly_follower(
+    dgamma_deg: float,
+    omega: float,
+    t_end: float = 140.0,
+    t_settle: float = 100.0,
+    l_d: float = 30.0,
+    dh: float = 0.0,
+    noise_seed: int | None = None,
+    start: tuple[float, float, float] = (1.3, 20.0, 20.0),
+    wind_ne: tuple[float, float] = (0.0, 0.0),
+    report_velocity: bool = False,
+) -> dict[str, float]:
     """Fly one follower behind a scripted leader; start it at start[0] * l_d, start[1] deg off its
     place's bearing, heading start[2] deg off the leader's. Returns the worst errors after t_settle."""
     dg = math.radians(dgamma_deg)
     lead = ScriptedLeader(0.0, 0.0, math.radians(30.0), 4.0, omega, wind_ne=wind_ne)
     place = lead.psi - dg + math.radians(start[1])
-    f = Unicycle(-start[0] * l_d * math.cos(place), -start[0] * l_d * math.sin(place),
-                 lead.psi + math.radians(start[2]), 4.0, 90.0, wind_ne, report_velocity)
+    f = Unicycle(
+        -start[0] * l_d * math.cos(place),
+        -start[0] * l_d * math.sin(place),
+        lead.psi + math.radians(start[2]),
+        4.0,
+        90.0,
+        wind_ne,
+        report_velocity,
+    )
     ctl = FormationController(FormationRow(1, l_d, dg, dh), airship_id=2)
     rng = random.Random(noise_seed)
-    worst = {"dist": 0.0, "bearing_deg": 0.0, "right_min": math.inf, "right_max": -math.inf, "dh_err": 0.0}
+    worst = {
+        "dist": 0.0,
+        "bearing_deg": 0.0,
+        "right_min": math.inf,
+        "right_max": -math.inf,
+        "dh_err": 0.0,
+    }
     t = 0.0
     while t < t_end:
         noise = rng.gauss(0.0, 1.0) if noise_seed is not None else 0.0
@@ -116,8 +155,11 @@ def fly_follower(dgamma_deg: float, omega: float, t_end: float = 140.0, t_settle
 
 
 CASES = [
-    ("column", 0.0), ("oblique right", 45.0), ("oblique left", -45.0),
-    ("line right", 90.0), ("line left", -90.0),
+    ("column", 0.0),
+    ("oblique right", 45.0),
+    ("oblique left", -45.0),
+    ("line right", 90.0),
+    ("line left", -90.0),
 ]
 
 
@@ -144,7 +186,9 @@ def test_v_arms_hold_their_place_on_the_inside_and_the_outside_of_a_turn(turn: f
 
 
 @pytest.mark.parametrize("dgamma_deg", [0.0, 45.0, -90.0])
-def test_in_wind_the_follower_keeps_its_place_when_it_reports_its_ground_velocity(dgamma_deg: float) -> None:
+def test_in_wind_the_follower_keeps_its_place_when_it_reports_its_ground_velocity(
+    dgamma_deg: float,
+) -> None:
     worst = fly_follower(dgamma_deg, 0.0, wind_ne=(-2.0, 1.0), report_velocity=True)
     assert worst["dist"] < 0.05 and worst["bearing_deg"] < 5.0, worst
 
@@ -188,7 +232,9 @@ def test_lead_flies_around_an_obstacle_in_its_path_and_reaches_the_target(offset
     for _ in range(int(300.0 / DT)):
         ref = ctl.step(DT, lead.own(), target, [rock], rng.gauss(0.0, 1.0))
         lead.follow(ref, DT)
-        min_gap = min(min_gap, math.hypot(250.0 - lead.n, offset_e - lead.e) - 20.0 - ctl.params.r_airship_m)
+        min_gap = min(
+            min_gap, math.hypot(250.0 - lead.n, offset_e - lead.e) - 20.0 - ctl.params.r_airship_m
+        )
     assert min_gap > 0.0
     assert math.hypot(500.0 - lead.n, lead.e) < 15.0
 
@@ -206,7 +252,12 @@ def test_follower_leaves_its_formation_line_to_avoid_an_obstacle_and_returns() -
         f.follow(ref, DT)
         lead.advance(DT)
         t += DT
-        min_gap = min(min_gap, math.hypot(rock.p_ned_m[0] - f.n, rock.p_ned_m[1] - f.e) - 15.0 - ctl.params.r_airship_m)
+        min_gap = min(
+            min_gap,
+            math.hypot(rock.p_ned_m[0] - f.n, rock.p_ned_m[1] - f.e)
+            - 15.0
+            - ctl.params.r_airship_m,
+        )
     assert min_gap > 0.0
     dist, brg, _ = formation_errors(f, lead, l_d, dg)
     assert dist < 0.05 and brg < 5.0
@@ -224,9 +275,17 @@ def test_lead_and_follower_meeting_head_on_avoid_each_other_then_form_the_column
     min_sep = math.inf
     rng = random.Random(5)
     for _ in range(int(300.0 / DT)):
-        lead_ref = lead_ctl.step(DT, lead.own(), target, [Obstacle.at((f.n, f.e, -f.h), r_air)], rng.gauss(0.0, 1.0))
+        lead_ref = lead_ctl.step(
+            DT, lead.own(), target, [Obstacle.at((f.n, f.e, -f.h), r_air)], rng.gauss(0.0, 1.0)
+        )
         v_lead = (lead.u * math.cos(lead.psi), lead.u * math.sin(lead.psi), 0.0)
-        ref = ctl.step(DT, f.own(), LeaderState((lead.n, lead.e, -lead.h), lead.psi, v_lead, lead.h), [], rng.gauss(0.0, 1.0))
+        ref = ctl.step(
+            DT,
+            f.own(),
+            LeaderState((lead.n, lead.e, -lead.h), lead.psi, v_lead, lead.h),
+            [],
+            rng.gauss(0.0, 1.0),
+        )
         lead.follow(lead_ref, DT)
         f.follow(ref, DT)
         min_sep = min(min_sep, math.hypot(lead.n - f.n, lead.e - f.e))

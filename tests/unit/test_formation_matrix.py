@@ -47,8 +47,13 @@ def test_yaml_rows_convert_degrees_and_keep_the_lead_overloads() -> None:
 
 def test_radian_construction_equals_degree_construction() -> None:
     m_rad = FormationMatrix.from_radians(
-        {1: (0, 15.0, 0.0, 120.0), 2: (1, 30.0, -math.pi / 4, 0.0), 3: (1, 30.0, math.pi / 4, 0.0),
-         4: (2, 30.0, 0.0, 5.0), 5: (3, 30.0, 0.0, -5.0)}
+        {
+            1: (0, 15.0, 0.0, 120.0),
+            2: (1, 30.0, -math.pi / 4, 0.0),
+            3: (1, 30.0, math.pi / 4, 0.0),
+            4: (2, 30.0, 0.0, 5.0),
+            5: (3, 30.0, 0.0, -5.0),
+        }
     )
     assert m_rad == FormationMatrix.from_rows(fig6_rows())
     flat = FormationMatrix.from_rows([dict(r, dh_m=0.0) if r["id"] > 1 else r for r in fig6_rows()])
@@ -57,8 +62,10 @@ def test_radian_construction_equals_degree_construction() -> None:
 
 def test_line_rows_are_exactly_ninety_degrees() -> None:
     m = FormationMatrix.from_rows(
-        [{"id": 1, "leader": 0, "l_d_m": 0, "dgamma_d_deg": 0, "dh_m": 50},
-         {"id": 7, "leader_id": 1, "l_d_m": 20, "dgamma_d_deg": -90, "dh_m": 0}]
+        [
+            {"id": 1, "leader": 0, "l_d_m": 0, "dgamma_d_deg": 0, "dh_m": 50},
+            {"id": 7, "leader_id": 1, "l_d_m": 20, "dgamma_d_deg": -90, "dh_m": 0},
+        ]
     )
     assert m[7].kind == "line" and m[7].side == "left"
 

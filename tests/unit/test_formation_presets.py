@@ -17,7 +17,11 @@ def test_column_chains_straight_behind() -> None:
 def test_line_puts_even_ids_right_and_odd_ids_left_of_the_middle_lead() -> None:
     m = presets.line(5, spacing_m=20.0, altitude_m=50.0)
     assert [(m[k].leader_id, m[k].side, m[k].kind) for k in (2, 3, 4, 5)] == [
-        (1, "right", "line"), (1, "left", "line"), (2, "right", "line"), (3, "left", "line")]
+        (1, "right", "line"),
+        (1, "left", "line"),
+        (2, "right", "line"),
+        (3, "left", "line"),
+    ]
 
 
 def test_v_and_oblique_angles_and_sides() -> None:
