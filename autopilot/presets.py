@@ -35,6 +35,25 @@ def _side_sign(side: str) -> float:
     raise ValueError(f"side = {side!r} must be 'right' or 'left'")
 
 
+def _two_arms(
+    n: int,
+    spacing_m: float,
+    altitude_m: float,
+    stop_distance_m: float,
+    angle_rad: float,
+    dh_step_m: float,
+) -> FormationMatrix:
+    """Lead in the middle; even ids on the right arm, odd ids on the left, each at +-angle_rad on
+    its inner neighbour (2 and 3 on the lead, 4 on 2, 5 on 3, ...)."""
+    _check_n(n)
+    rows = {1: _lead(altitude_m, stop_distance_m)}
+    for k in range(2, n + 1):
+        sign = _RIGHT if k % 2 == 0 else _LEFT
+        leader = 1 if k <= 3 else k - 2
+        rows[k] = FormationRow(leader, float(spacing_m), sign * angle_rad, float(dh_step_m))
+    return FormationMatrix(rows)
+
+
 def column(
     n: int,
     spacing_m: float,
@@ -60,13 +79,7 @@ def line(
     """Line (Fig. 5 c): side by side, the lead in the middle. Even ids go to the right, odd ids to
     the left; each keeps dgamma = +-90 deg on its inner neighbour (2 and 3 on the lead, 4 on 2, 5
     on 3, ...)."""
-    _check_n(n)
-    rows = {1: _lead(altitude_m, stop_distance_m)}
-    for k in range(2, n + 1):
-        sign = _RIGHT if k % 2 == 0 else _LEFT
-        leader = 1 if k <= 3 else k - 2
-        rows[k] = FormationRow(leader, float(spacing_m), sign * math.pi / 2.0, float(dh_step_m))
-    return FormationMatrix(rows)
+    return _two_arms(n, spacing_m, altitude_m, stop_distance_m, math.pi / 2.0, dh_step_m)
 
 
 def oblique(
@@ -97,14 +110,7 @@ def v_formation(
 ) -> FormationMatrix:
     """V (Fig. 7 C): the lead at the apex; even ids form the right arm, odd ids the left arm, each
     oblique on its inner neighbour (2 and 3 on the lead, 4 on 2, 5 on 3, ...)."""
-    _check_n(n)
-    angle = math.radians(angle_deg)
-    rows = {1: _lead(altitude_m, stop_distance_m)}
-    for k in range(2, n + 1):
-        sign = _RIGHT if k % 2 == 0 else _LEFT
-        leader = 1 if k <= 3 else k - 2
-        rows[k] = FormationRow(leader, float(spacing_m), sign * angle, float(dh_step_m))
-    return FormationMatrix(rows)
+    return _two_arms(n, spacing_m, altitude_m, stop_distance_m, math.radians(angle_deg), dh_step_m)
 
 
 def paper_fig6(
