@@ -229,8 +229,9 @@ class FormationSpec(_Strict):
         index_of: dict[int, int] = {}
         for j, row in enumerate(self.rows):
             if row.id in index_of:
-                raise ConfigIssues([(("rows", j, "id"),
-                                     f"airship {row.id} already has row {index_of[row.id]}")])
+                raise ConfigIssues(
+                    [(("rows", j, "id"), f"airship {row.id} already has row {index_of[row.id]}")]
+                )
             index_of[row.id] = j
         try:
             self._matrix = FormationMatrix.from_rows(r.model_dump() for r in self.rows)
@@ -302,16 +303,24 @@ class SimulationSpec(_Strict):
     @classmethod
     def _positive(cls, v: float | str) -> float | str:
         if isinstance(v, float) and not (v > 0.0 and math.isfinite(v)):
-            raise ValueError("must be a finite number > 0 or \"max\"")
+            raise ValueError('must be a finite number > 0 or "max"')
         return v
 
     @model_validator(mode="after")
     def _lockstep(self) -> SimulationSpec:
         steps = self.formation_period_s / self.physics_dt_s
         if steps < 1.0 - 1e-9 or abs(steps - round(steps)) > 1e-6:
-            raise ConfigIssues([(("formation_rate_hz",),
-                                 f"period {self.formation_period_s:g} s is not a whole number of "
-                                 f"physics steps of {self.physics_dt_s:g} s")])
+            raise ConfigIssues(
+                [
+                    (
+                        ("formation_rate_hz",),
+                        (
+                            f"period {self.formation_period_s:g} s is not a whole number of "
+                            f"physics steps of {self.physics_dt_s:g} s"
+                        ),
+                    )
+                ]
+            )
         return self
 
     @property
@@ -389,59 +398,98 @@ class Scenario(_Strict):
         ids: dict[int, int] = {}
         for i, a in enumerate(self.airships):
             if a.id in ids:
-                issues.append((("airships", i, "id"),
-                               f"duplicate airship id {a.id} (also airships[{ids[a.id]}])"))
+                issues.append(
+                    (
+                        ("airships", i, "id"),
+                        f"duplicate airship id {a.id} (also airships[{ids[a.id]}])",
+                    )
+                )
             else:
                 ids[a.id] = i
         names: dict[str, int] = {}
         for k, f in enumerate(self.formations):
             if f.name in names:
-                issues.append((("formations", k, "name"),
-                               f"duplicate formation name {f.name!r} (also formations[{names[f.name]}])"))
+                issues.append(
+                    (
+                        ("formations", k, "name"),
+                        f"duplicate formation name {f.name!r} (also formations[{names[f.name]}])",
+                    )
+                )
             else:
                 names[f.name] = k
             row_ids = {r.id for r in f.rows}
             for j, r in enumerate(f.rows):
                 if r.id not in ids:
-                    issues.append((("formations", k, "rows", j, "id"),
-                                   f"airship {r.id} is not in airships"))
+                    issues.append(
+                        (("formations", k, "rows", j, "id"), f"airship {r.id} is not in airships")
+                    )
             missing = sorted(set(ids) - row_ids)
             if missing:
-                issues.append((("formations", k, "rows"),
-                               f"no row for airship(s) {missing}: every airship needs a row"))
+                issues.append(
+                    (
+                        ("formations", k, "rows"),
+                        f"no row for airship(s) {missing}: every airship needs a row",
+                    )
+                )
         leads = {f.lead_id for f in self.formations}
         if len(leads) > 1:
-            issues.append((("formations",),
-                           f"all formations must have the same lead (the mission lives on it); "
-                           f"leads: {sorted(leads)}"))
+            issues.append(
+                (
+                    ("formations",),
+                    (
+                        f"all formations must have the same lead (the mission lives on it); "
+                        f"leads: {sorted(leads)}"
+                    ),
+                )
+            )
         if self.initial_formation is not None and self.initial_formation not in names:
             issues.append((("initial_formation",), f"unknown formation {self.initial_formation!r}"))
-        issues.extend((("mission",) + loc, msg) for loc, msg in
-                      self.mission.reference_issues(list(names), has_origin=True))
+        issues.extend(
+            (("mission",) + loc, msg)
+            for loc, msg in self.mission.reference_issues(list(names), has_origin=True)
+        )
         for i, a in enumerate(self.airships):
             for k, ob in enumerate(self.obstacles):
                 if ob.contains(a.start.north_m, a.start.east_m, a.start.h_up_m):
                     issues.append((("airships", i, "start"), f"starts inside obstacles[{k}]"))
             for j in range(i):
                 b = self.airships[j]
-                d = math.dist((a.start.north_m, a.start.east_m, a.start.h_up_m),
-                              (b.start.north_m, b.start.east_m, b.start.h_up_m))
+                d = math.dist(
+                    (a.start.north_m, a.start.east_m, a.start.h_up_m),
+                    (b.start.north_m, b.start.east_m, b.start.h_up_m),
+                )
                 if d < self.success.min_separation_m:
-                    issues.append((("airships", i, "start"),
-                                   f"{d:.1f} m from airships[{j}], closer than "
-                                   f"success.min_separation_m = {self.success.min_separation_m:g}"))
+                    issues.append(
+                        (
+                            ("airships", i, "start"),
+                            (
+                                f"{d:.1f} m from airships[{j}], closer than "
+                                f"success.min_separation_m = {self.success.min_separation_m:g}"
+                            ),
+                        )
+                    )
         lead = next((a for a in self.airships if a.id == self.formations[0].lead_id), None)
         if lead is not None and lead.airship_model is not None:
             u_max = lead.airship_model.control.limits.u_max_mps
             speeds: list[tuple[Loc, float]] = []
             if self.mission.cruise_speed_mps is not None:
                 speeds.append((("mission", "cruise_speed_mps"), self.mission.cruise_speed_mps))
-            speeds += [(("mission", "items", n, "speed_mps"), it.speed_mps)
-                       for n, it in enumerate(self.mission.items) if it.speed_mps is not None]
+            speeds += [
+                (("mission", "items", n, "speed_mps"), it.speed_mps)
+                for n, it in enumerate(self.mission.items)
+                if it.speed_mps is not None
+            ]
             for loc, v in speeds:
                 if v > u_max:
-                    issues.append((loc, f"{v:g} m/s is above the lead's u_max_mps = {u_max:g} "
-                                        f"({lead.model.name}); its flight controller would reject it"))
+                    issues.append(
+                        (
+                            loc,
+                            (
+                                f"{v:g} m/s is above the lead's u_max_mps = {u_max:g} "
+                                f"({lead.model.name}); its flight controller would reject it"
+                            ),
+                        )
+                    )
         for n, it in enumerate(self.mission.items):
             wp = it.waypoint
             if wp is None or wp.north_m is None or wp.east_m is None:
@@ -449,8 +497,12 @@ class Scenario(_Strict):
             for k, ob in enumerate(self.obstacles):
                 h = wp.h_up_m if wp.h_up_m is not None else -math.inf
                 if ob.contains(wp.north_m, wp.east_m, h):
-                    issues.append((("mission", "items", n, "waypoint"),
-                                   f"lies inside obstacles[{k}]: unreachable"))
+                    issues.append(
+                        (
+                            ("mission", "items", n, "waypoint"),
+                            f"lies inside obstacles[{k}]: unreachable",
+                        )
+                    )
         if issues:
             raise ConfigIssues(issues)
         return self
@@ -486,7 +538,9 @@ class Scenario(_Strict):
         try:
             return self.formation_names.index(name)
         except ValueError:
-            raise KeyError(f"no formation {name!r}; known: {', '.join(self.formation_names)}") from None
+            raise KeyError(
+                f"no formation {name!r}; known: {', '.join(self.formation_names)}"
+            ) from None
 
     @property
     def formation_matrices(self) -> tuple[FormationMatrix, ...]:
@@ -506,8 +560,10 @@ class Scenario(_Strict):
     def mission_plan(self) -> Mission:
         """The lead's mission as MAVLink items (home = the lead's start position; formation
         switches by index into ``formation_names``)."""
-        return Mission(home=self.start_geodetic(self.lead_id),
-                       items=self.mission.to_items(self.origin.geo, self.formation_names))
+        return Mission(
+            home=self.start_geodetic(self.lead_id),
+            items=self.mission.to_items(self.origin.geo, self.formation_names),
+        )
 
     def final_target_ned_m(self) -> tuple[float, float, float]:
         """(north, east, down) of the mission's last waypoint, m."""
@@ -556,8 +612,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.cmd == "check":
             for f in args.files:
                 s = load_scenario(f)
-                print(f"{f}: ok: {len(s.airships)} airships, formations "
-                      f"{', '.join(s.formation_names)}, {len(s.mission_plan().items)} mission items")
+                print(
+                    f"{f}: ok: {len(s.airships)} airships, formations "
+                    f"{', '.join(s.formation_names)}, {len(s.mission_plan().items)} mission items"
+                )
         else:
             s = load_scenario(args.scenario)
             write_mission(args.out, s.mission_plan(), s.formation_names)

@@ -202,7 +202,9 @@ def validate_yaml_file(
     data, lines = load_yaml_document(path)
     if not isinstance(data, dict):
         got = "an empty file" if data is None else type(data).__name__
-        raise ConfigFileError(path, [ConfigIssue("", f"expected a mapping at top level, got {got}")])
+        raise ConfigFileError(
+            path, [ConfigIssue("", f"expected a mapping at top level, got {got}")]
+        )
     try:
         return model.model_validate(data, context=context)
     except ValidationError as err:
@@ -259,7 +261,11 @@ SPEED_TYPE_GROUND = 1  # DO_CHANGE_SPEED param1: formation geometry is in the gr
 # MISSION_ITEM_INT scaling of x/y by frame (MAVLink common.xml, MISSION_ITEM_INT.x/.y).
 GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
 LOCAL_FRAMES = frozenset({1, 4, 7, 8, 9})
-_XY_SCALE = {**{f: 1e7 for f in GLOBAL_FRAMES}, **{f: 1e4 for f in LOCAL_FRAMES}, MAV_FRAME_MISSION: 1}
+_XY_SCALE = {
+    **{f: 1e7 for f in GLOBAL_FRAMES},
+    **{f: 1e4 for f in LOCAL_FRAMES},
+    MAV_FRAME_MISSION: 1,
+}
 _INT32 = (-(2**31), 2**31 - 1)
 
 
@@ -306,8 +312,18 @@ class MissionItem(_Strict):
     def _key(self) -> tuple[Any, ...]:
         return tuple(
             _nan_key(v)
-            for v in (self.frame, self.command, self.autocontinue, self.param1, self.param2,
-                      self.param3, self.param4, self.x, self.y, self.z)
+            for v in (
+                self.frame,
+                self.command,
+                self.autocontinue,
+                self.param1,
+                self.param2,
+                self.param3,
+                self.param4,
+                self.x,
+                self.y,
+                self.z,
+            )
         )
 
     def __eq__(self, other: object) -> bool:
@@ -339,34 +355,55 @@ class MissionItem(_Strict):
                     # MISSION_ITEM_INT carries param5/6 as int32: "unused" is 0 on the wire.
                     xy.append(0)
                     continue
-                raise ItemFieldError(name, f"{name} must be a finite number in frame {frame}, got {v}")
+                raise ItemFieldError(
+                    name, f"{name} must be a finite number in frame {frame}, got {v}"
+                )
             if name in limits and abs(v) > limits[name]:
                 raise ItemFieldError(name, f"{name} = {v} deg is outside +-{limits[name]:g} deg")
             iv = round(v * scale)
             if not _INT32[0] <= iv <= _INT32[1]:
-                raise ItemFieldError(name, f"{name} = {v} does not fit MISSION_ITEM_INT in frame {frame}")
+                raise ItemFieldError(
+                    name, f"{name} = {v} does not fit MISSION_ITEM_INT in frame {frame}"
+                )
             xy.append(iv)
         return cls(
-            frame=frame, command=command, autocontinue=autocontinue,
-            param1=params[0], param2=params[1], param3=params[2], param4=params[3],
-            x=xy[0], y=xy[1], z=params[6],
+            frame=frame,
+            command=command,
+            autocontinue=autocontinue,
+            param1=params[0],
+            param2=params[1],
+            param3=params[2],
+            param4=params[3],
+            x=xy[0],
+            y=xy[1],
+            z=params[6],
         )
 
     @classmethod
     def waypoint(
-        cls, lat_deg: float, lon_deg: float, alt_m: float, acceptance_radius_m: float,
+        cls,
+        lat_deg: float,
+        lon_deg: float,
+        alt_m: float,
+        acceptance_radius_m: float,
         hold_s: float = 0.0,
     ) -> MissionItem:
         """MAV_CMD_NAV_WAYPOINT in MAV_FRAME_GLOBAL (altitude AMSL, m); yaw param4 NaN = unchanged."""
         return cls.from_file_values(
-            MAV_FRAME_GLOBAL, MAV_CMD_NAV_WAYPOINT,
+            MAV_FRAME_GLOBAL,
+            MAV_CMD_NAV_WAYPOINT,
             [hold_s, acceptance_radius_m, 0.0, math.nan, lat_deg, lon_deg, alt_m],
         )
 
     @classmethod
     def waypoint_local(
-        cls, origin: GeoPoint, north_m: float, east_m: float, h_up_m: float,
-        acceptance_radius_m: float, hold_s: float = 0.0,
+        cls,
+        origin: GeoPoint,
+        north_m: float,
+        east_m: float,
+        h_up_m: float,
+        acceptance_radius_m: float,
+        hold_s: float = 0.0,
     ) -> MissionItem:
         """A waypoint given in the local north/east/up frame at ``origin``, stored as lat/lon/AMSL."""
         p = local_to_geodetic(origin, north_m, east_m, h_up_m)
@@ -375,8 +412,14 @@ class MissionItem(_Strict):
     @classmethod
     def change_speed(cls, speed_mps: float) -> MissionItem:
         """MAV_CMD_DO_CHANGE_SPEED: ground speed ``speed_mps``, throttle unchanged (-1)."""
-        return cls(frame=MAV_FRAME_MISSION, command=MAV_CMD_DO_CHANGE_SPEED,
-                   param1=SPEED_TYPE_GROUND, param2=speed_mps, param3=-1.0, param4=0.0)
+        return cls(
+            frame=MAV_FRAME_MISSION,
+            command=MAV_CMD_DO_CHANGE_SPEED,
+            param1=SPEED_TYPE_GROUND,
+            param2=speed_mps,
+            param3=-1.0,
+            param4=0.0,
+        )
 
     @classmethod
     def formation_switch(cls, index: int) -> MissionItem:
@@ -410,8 +453,15 @@ class MissionItem(_Strict):
     def file_values(self) -> list[float]:
         """The 7 float params as files carry them (param5/6 unscaled from x/y)."""
         scale = _XY_SCALE[self.frame]
-        return [self.param1, self.param2, self.param3, self.param4,
-                self.x / scale, self.y / scale, self.z]
+        return [
+            self.param1,
+            self.param2,
+            self.param3,
+            self.param4,
+            self.x / scale,
+            self.y / scale,
+            self.z,
+        ]
 
     def local_neu(self, origin: GeoPoint) -> tuple[float, float, float]:
         """(north_m, east_m, h_up_m) of an AMSL global item (frames 0 and 5) relative to ``origin``."""
@@ -420,14 +470,30 @@ class MissionItem(_Strict):
         return geodetic_to_local(origin, self.lat_deg, self.lon_deg, self.z)
 
     def to_mavlink(
-        self, seq: int, target_system: int, target_component: int, current: int = 0,
+        self,
+        seq: int,
+        target_system: int,
+        target_component: int,
+        current: int = 0,
         mission_type: int = _mav.MAV_MISSION_TYPE_MISSION,
     ) -> _mav.MAVLink_mission_item_int_message:
         """The MISSION_ITEM_INT message for this item at sequence number ``seq``."""
         return _mav.MAVLink_mission_item_int_message(
-            target_system, target_component, seq, self.frame, self.command, current,
-            int(self.autocontinue), self.param1, self.param2, self.param3, self.param4,
-            self.x, self.y, self.z, mission_type,
+            target_system,
+            target_component,
+            seq,
+            self.frame,
+            self.command,
+            current,
+            int(self.autocontinue),
+            self.param1,
+            self.param2,
+            self.param3,
+            self.param4,
+            self.x,
+            self.y,
+            self.z,
+            mission_type,
         )
 
     @classmethod
@@ -435,13 +501,23 @@ class MissionItem(_Strict):
         """From a received MISSION_ITEM_INT (or the legacy float MISSION_ITEM, scaled by frame)."""
         if msg.get_type() == "MISSION_ITEM":
             return cls.from_file_values(
-                msg.frame, msg.command,
+                msg.frame,
+                msg.command,
                 [msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z],
                 bool(msg.autocontinue),
             )
-        return cls(frame=msg.frame, command=msg.command, autocontinue=bool(msg.autocontinue),
-                   param1=msg.param1, param2=msg.param2, param3=msg.param3, param4=msg.param4,
-                   x=msg.x, y=msg.y, z=msg.z)
+        return cls(
+            frame=msg.frame,
+            command=msg.command,
+            autocontinue=bool(msg.autocontinue),
+            param1=msg.param1,
+            param2=msg.param2,
+            param3=msg.param3,
+            param4=msg.param4,
+            x=msg.x,
+            y=msg.y,
+            z=msg.z,
+        )
 
 
 class Mission(_Strict):
@@ -452,8 +528,11 @@ class Mission(_Strict):
 
     def formation_switches(self) -> list[tuple[int, int]]:
         """(seq, formation index) of every formation-switch item."""
-        return [(i, int(it.param1)) for i, it in enumerate(self.items)
-                if it.command == MAV_CMD_FORMATION_SWITCH]
+        return [
+            (i, int(it.param1))
+            for i, it in enumerate(self.items)
+            if it.command == MAV_CMD_FORMATION_SWITCH
+        ]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -517,7 +596,9 @@ class WaypointSpec(_Strict):
             else:
                 assert origin is not None and self.h_up_m is not None
                 alt = origin.alt_m + self.h_up_m
-        radius = self.acceptance_radius_m if self.acceptance_radius_m is not None else default_radius_m
+        radius = (
+            self.acceptance_radius_m if self.acceptance_radius_m is not None else default_radius_m
+        )
         return MissionItem.waypoint(lat, lon, alt, radius, self.hold_s)
 
 
@@ -545,13 +626,15 @@ class RawItemSpec(_Strict):
         except ItemFieldError as exc:
             raise ConfigIssues([(("x",) if exc.field.startswith("x") else ("y",), str(exc))])
         except ValidationError as err:
-            raise ConfigIssues([((format_loc(e["loc"]) or "command",), e["msg"])
-                                for e in err.errors()])
+            raise ConfigIssues(
+                [((format_loc(e["loc"]) or "command",), e["msg"]) for e in err.errors()]
+            )
         return self
 
     def to_item(self) -> MissionItem:
         return MissionItem.from_file_values(
-            self.frame, self.command,
+            self.frame,
+            self.command,
             [self.param1, self.param2, self.param3, self.param4, self.x, self.y, self.z],
             self.autocontinue,
         )
@@ -581,7 +664,9 @@ class MissionItemSpec(_Strict):
         given = [k for k in _ITEM_KINDS if getattr(self, k) is not None]
         if len(given) != 1:
             got = ", ".join(given) if given else "none"
-            raise ValueError(f"a mission item needs exactly one of {', '.join(_ITEM_KINDS)}; got {got}")
+            raise ValueError(
+                f"a mission item needs exactly one of {', '.join(_ITEM_KINDS)}; got {got}"
+            )
         return self
 
 
@@ -598,8 +683,11 @@ class MissionSpec(_Strict):
 
     @model_validator(mode="after")
     def _has_waypoint(self) -> MissionSpec:
-        if not any(it.waypoint is not None or (it.mavlink is not None and it.mavlink.command ==
-                   MAV_CMD_NAV_WAYPOINT) for it in self.items):
+        if not any(
+            it.waypoint is not None
+            or (it.mavlink is not None and it.mavlink.command == MAV_CMD_NAV_WAYPOINT)
+            for it in self.items
+        ):
             raise ConfigIssues([(("items",), "the mission needs at least one waypoint")])
         return self
 
@@ -611,20 +699,43 @@ class MissionSpec(_Strict):
         for i, it in enumerate(self.items):
             if it.formation is not None:
                 if formation_names is None:
-                    issues.append((("items", i, "formation"),
-                                   "switch by name needs the list of formation names"))
+                    issues.append(
+                        (
+                            ("items", i, "formation"),
+                            "switch by name needs the list of formation names",
+                        )
+                    )
                 elif it.formation not in formation_names:
-                    issues.append((("items", i, "formation"),
-                                   f"unknown formation {it.formation!r}; known: "
-                                   f"{', '.join(formation_names) or 'none'}"))
-            if (it.formation_index is not None and formation_names is not None
-                    and it.formation_index >= len(formation_names)):
-                issues.append((("items", i, "formation_index"),
-                               f"index {it.formation_index} is past the last formation "
-                               f"({len(formation_names)} defined)"))
+                    issues.append(
+                        (
+                            ("items", i, "formation"),
+                            (
+                                f"unknown formation {it.formation!r}; known: "
+                                f"{', '.join(formation_names) or 'none'}"
+                            ),
+                        )
+                    )
+            if (
+                it.formation_index is not None
+                and formation_names is not None
+                and it.formation_index >= len(formation_names)
+            ):
+                issues.append(
+                    (
+                        ("items", i, "formation_index"),
+                        (
+                            f"index {it.formation_index} is past the last formation "
+                            f"({len(formation_names)} defined)"
+                        ),
+                    )
+                )
             if it.waypoint is not None and it.waypoint.is_local and not has_origin:
-                issues.append((("items", i, "waypoint"),
-                               "local coordinates (north_m/east_m/h_up_m) need an origin"))
+                issues.append(
+                    (
+                        ("items", i, "waypoint"),
+                        "local coordinates (north_m/east_m/h_up_m) need an origin",
+                    )
+                )
         return issues
 
     def to_items(
@@ -693,26 +804,50 @@ def read_yaml_mission(path: str | Path) -> Mission:
 
 
 def _yaml_entry(item: MissionItem, formation_names: Sequence[str] | None) -> dict[str, Any]:
-    if (item.command == MAV_CMD_NAV_WAYPOINT and item.frame == MAV_FRAME_GLOBAL
-            and item.param3 == 0.0 and math.isnan(item.param4) and item.param2 > 0.0
-            and item.autocontinue):
-        wp: dict[str, Any] = {"lat_deg": item.lat_deg, "lon_deg": item.lon_deg, "alt_m": item.z,
-                              "acceptance_radius_m": item.param2}
+    if (
+        item.command == MAV_CMD_NAV_WAYPOINT
+        and item.frame == MAV_FRAME_GLOBAL
+        and item.param3 == 0.0
+        and math.isnan(item.param4)
+        and item.param2 > 0.0
+        and item.autocontinue
+    ):
+        wp: dict[str, Any] = {
+            "lat_deg": item.lat_deg,
+            "lon_deg": item.lon_deg,
+            "alt_m": item.z,
+            "acceptance_radius_m": item.param2,
+        }
         if item.param1 != 0.0:
             wp["hold_s"] = item.param1
         return {"waypoint": wp}
-    if (item == MissionItem.change_speed(item.param2) and item.param2 > 0.0):
+    if item == MissionItem.change_speed(item.param2) and item.param2 > 0.0:
         return {"speed_mps": item.param2}
-    if (item.command == MAV_CMD_FORMATION_SWITCH and float(item.param1).is_integer()
-            and item.param1 >= 0 and item == MissionItem.formation_switch(int(item.param1))):
+    if (
+        item.command == MAV_CMD_FORMATION_SWITCH
+        and float(item.param1).is_integer()
+        and item.param1 >= 0
+        and item == MissionItem.formation_switch(int(item.param1))
+    ):
         idx = int(item.param1)
         if formation_names is not None and idx < len(formation_names):
             return {"formation": formation_names[idx]}
         return {"formation_index": idx}
     v = item.file_values()
-    return {"mavlink": {"frame": item.frame, "command": item.command,
-                        "autocontinue": item.autocontinue, "param1": v[0], "param2": v[1],
-                        "param3": v[2], "param4": v[3], "x": v[4], "y": v[5], "z": v[6]}}
+    return {
+        "mavlink": {
+            "frame": item.frame,
+            "command": item.command,
+            "autocontinue": item.autocontinue,
+            "param1": v[0],
+            "param2": v[1],
+            "param3": v[2],
+            "param4": v[3],
+            "x": v[4],
+            "y": v[5],
+            "z": v[6],
+        }
+    }
 
 
 def write_yaml_mission(
@@ -761,8 +896,14 @@ def read_plan(path: str | Path) -> Mission:
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise ConfigFileError(path, [ConfigIssue(
-            "", f"line {exc.lineno}, column {exc.colno}: JSON syntax error: {exc.msg}")])
+        raise ConfigFileError(
+            path,
+            [
+                ConfigIssue(
+                    "", f"line {exc.lineno}, column {exc.colno}: JSON syntax error: {exc.msg}"
+                )
+            ],
+        )
 
     def fail(key: Loc, msg: str) -> ConfigFileError:
         return ConfigFileError(path, [ConfigIssue(format_loc(key), msg)])
@@ -770,22 +911,31 @@ def read_plan(path: str | Path) -> Mission:
     if not isinstance(doc, dict):
         raise fail((), "expected a JSON object at top level")
     if doc.get("fileType") != "Plan":
-        raise fail(("fileType",), f"must be \"Plan\", got {_short_repr(doc.get('fileType'))}")
+        raise fail(("fileType",), f'must be "Plan", got {_short_repr(doc.get("fileType"))}')
     mission = doc.get("mission")
     if not isinstance(mission, dict):
         raise fail(("mission",), "missing or not an object")
     if mission.get("version") != 2:
-        raise fail(("mission", "version"),
-                   f"only mission version 2 is supported, got {_short_repr(mission.get('version'))}")
+        raise fail(
+            ("mission", "version"),
+            f"only mission version 2 is supported, got {_short_repr(mission.get('version'))}",
+        )
     hp = mission.get("plannedHomePosition")
-    if (not isinstance(hp, list) or len(hp) != 3
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in hp)):
-        raise fail(("mission", "plannedHomePosition"),
-                   f"must be [latitude_deg, longitude_deg, altitude_m], got {_short_repr(hp)}")
+    if (
+        not isinstance(hp, list)
+        or len(hp) != 3
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in hp)
+    ):
+        raise fail(
+            ("mission", "plannedHomePosition"),
+            f"must be [latitude_deg, longitude_deg, altitude_m], got {_short_repr(hp)}",
+        )
     try:
         home = GeoPoint(lat_deg=hp[0], lon_deg=hp[1], alt_m=hp[2])
     except ValidationError as err:
-        raise ConfigFileError(path, validation_issues(err, prefix=("mission", "plannedHomePosition")))
+        raise ConfigFileError(
+            path, validation_issues(err, prefix=("mission", "plannedHomePosition"))
+        )
     raw_items = mission.get("items")
     if not isinstance(raw_items, list):
         raise fail(("mission", "items"), "missing or not a list")
@@ -798,19 +948,30 @@ def read_plan(path: str | Path) -> Mission:
             continue
         kind = raw.get("type")
         if kind == "ComplexItem":
-            issues.append(ConfigIssue(format_loc(loc + ("type",)), (
-                f"ComplexItem ({raw.get('complexItemType', 'unknown kind')}) is not supported: "
-                "only SimpleItem entries map to MAVLink mission items. Upload the plan from "
-                "QGroundControl instead, or export its expanded waypoints")))
+            issues.append(
+                ConfigIssue(
+                    format_loc(loc + ("type",)),
+                    (
+                        f"ComplexItem ({raw.get('complexItemType', 'unknown kind')}) is not supported: "
+                        "only SimpleItem entries map to MAVLink mission items. Upload the plan from "
+                        "QGroundControl instead, or export its expanded waypoints"
+                    ),
+                )
+            )
             continue
         if kind != "SimpleItem":
-            issues.append(ConfigIssue(format_loc(loc + ("type",)),
-                                      f"expected \"SimpleItem\", got {_short_repr(kind)}"))
+            issues.append(
+                ConfigIssue(
+                    format_loc(loc + ("type",)), f'expected "SimpleItem", got {_short_repr(kind)}'
+                )
+            )
             continue
         try:
             pi = _PlanItem.model_validate(raw)
             params = [math.nan if p is None else float(p) for p in pi.params]
-            items.append(MissionItem.from_file_values(pi.frame, pi.command, params, pi.autoContinue))
+            items.append(
+                MissionItem.from_file_values(pi.frame, pi.command, params, pi.autoContinue)
+            )
         except ValidationError as err:
             issues.extend(validation_issues(err, prefix=loc))
         except ItemFieldError as exc:
@@ -829,14 +990,17 @@ def write_plan(path: str | Path, mission: Mission) -> None:
     """Write ``mission`` as a QGroundControl .plan (mission version 2, SimpleItems only)."""
     speeds = [it.param2 for it in mission.items if it.command == MAV_CMD_DO_CHANGE_SPEED]
     cruise = speeds[0] if speeds else 3.0
-    items = [{
-        "autoContinue": it.autocontinue,
-        "command": it.command,
-        "doJumpId": seq + 1,
-        "frame": it.frame,
-        "params": [_json_num(v) for v in it.file_values()],
-        "type": "SimpleItem",
-    } for seq, it in enumerate(mission.items)]
+    items = [
+        {
+            "autoContinue": it.autocontinue,
+            "command": it.command,
+            "doJumpId": seq + 1,
+            "frame": it.frame,
+            "params": [_json_num(v) for v in it.file_values()],
+            "type": "SimpleItem",
+        }
+        for seq, it in enumerate(mission.items)
+    ]
     doc = {
         "fileType": "Plan",
         "geoFence": {"circles": [], "polygons": [], "version": 2},
@@ -861,8 +1025,20 @@ def write_plan(path: str | Path, mission: Mission) -> None:
 # ------------------------------------------------------------------------------------------------
 
 WPL_HEADER = "QGC WPL 110"
-_WPL_FIELDS = ("seq", "current", "frame", "command", "param1", "param2", "param3", "param4",
-               "x/latitude", "y/longitude", "z/altitude", "autocontinue")
+_WPL_FIELDS = (
+    "seq",
+    "current",
+    "frame",
+    "command",
+    "param1",
+    "param2",
+    "param3",
+    "param4",
+    "x/latitude",
+    "y/longitude",
+    "z/altitude",
+    "autocontinue",
+)
 
 
 def read_wpl(path: str | Path) -> Mission:
@@ -889,33 +1065,48 @@ def read_wpl(path: str | Path) -> Mission:
             continue
         cols = text.split()
         if len(cols) != 12:
-            raise fail(line_no, "", f"expected 12 columns ({', '.join(_WPL_FIELDS)}), got {len(cols)}")
+            raise fail(
+                line_no, "", f"expected 12 columns ({', '.join(_WPL_FIELDS)}), got {len(cols)}"
+            )
         ints: dict[str, int] = {}
         for idx in (0, 1, 2, 3, 11):
             try:
                 ints[_WPL_FIELDS[idx]] = int(cols[idx])
             except ValueError:
-                raise fail(line_no, _WPL_FIELDS[idx],
-                           f"expected an integer, got {cols[idx]!r}") from None
+                raise fail(
+                    line_no, _WPL_FIELDS[idx], f"expected an integer, got {cols[idx]!r}"
+                ) from None
         floats: list[float] = []
         for idx in range(4, 11):
             try:
                 floats.append(float(cols[idx]))
             except ValueError:
-                raise fail(line_no, _WPL_FIELDS[idx], f"expected a number, got {cols[idx]!r}") from None
+                raise fail(
+                    line_no, _WPL_FIELDS[idx], f"expected a number, got {cols[idx]!r}"
+                ) from None
         if ints["seq"] != expected_seq:
-            raise fail(line_no, "seq", f"expected {expected_seq} (items must be numbered in order), "
-                                       f"got {ints['seq']}")
+            raise fail(
+                line_no,
+                "seq",
+                f"expected {expected_seq} (items must be numbered in order), got {ints['seq']}",
+            )
         for flag in ("current", "autocontinue"):
             if ints[flag] not in (0, 1):
                 raise fail(line_no, flag, f"must be 0 or 1, got {ints[flag]}")
         expected_seq += 1
         if ints["seq"] == 0:
             # Mission Planner writes command 0 for home; pymavlink's loader turns it into 16.
-            if ints["command"] not in (0, MAV_CMD_NAV_WAYPOINT) or ints["frame"] != MAV_FRAME_GLOBAL:
-                raise fail(line_no, "frame", "seq 0 must be the home position: command 16 in "
-                                             f"frame 0 (AMSL), got command {ints['command']} "
-                                             f"frame {ints['frame']}")
+            if (
+                ints["command"] not in (0, MAV_CMD_NAV_WAYPOINT)
+                or ints["frame"] != MAV_FRAME_GLOBAL
+            ):
+                raise fail(
+                    line_no,
+                    "frame",
+                    "seq 0 must be the home position: command 16 in "
+                    f"frame 0 (AMSL), got command {ints['command']} "
+                    f"frame {ints['frame']}",
+                )
             try:
                 home = GeoPoint(lat_deg=floats[4], lon_deg=floats[5], alt_m=floats[6])
             except ValidationError as err:
@@ -923,8 +1114,11 @@ def read_wpl(path: str | Path) -> Mission:
                 raise fail(line_no, iss[0].key, iss[0].message) from None
             continue
         try:
-            items.append(MissionItem.from_file_values(
-                ints["frame"], ints["command"], floats, bool(ints["autocontinue"])))
+            items.append(
+                MissionItem.from_file_values(
+                    ints["frame"], ints["command"], floats, bool(ints["autocontinue"])
+                )
+            )
         except ValidationError as err:
             iss = validation_issues(err)
             raise fail(line_no, iss[0].key or "frame", iss[0].message) from None
@@ -946,8 +1140,24 @@ def write_wpl(path: str | Path, mission: Mission) -> None:
     ``wp load`` reads. Latitude/longitude get 7 decimals, which is exactly degE7."""
     out = [WPL_HEADER]
     h = mission.home
-    out.append("\t".join(["0", "1", str(MAV_FRAME_GLOBAL), str(MAV_CMD_NAV_WAYPOINT), "0", "0",
-                          "0", "0", repr(h.lat_deg), repr(h.lon_deg), repr(h.alt_m), "1"]))
+    out.append(
+        "\t".join(
+            [
+                "0",
+                "1",
+                str(MAV_FRAME_GLOBAL),
+                str(MAV_CMD_NAV_WAYPOINT),
+                "0",
+                "0",
+                "0",
+                "0",
+                repr(h.lat_deg),
+                repr(h.lon_deg),
+                repr(h.alt_m),
+                "1",
+            ]
+        )
+    )
     for seq, it in enumerate(mission.items, start=1):
         scale = _XY_SCALE[it.frame]
         if scale == 1e7:
@@ -956,11 +1166,24 @@ def write_wpl(path: str | Path, mission: Mission) -> None:
             x, y = f"{it.x / 1e4:.4f}", f"{it.y / 1e4:.4f}"
         else:
             x, y = str(it.x), str(it.y)
-        out.append("\t".join([
-            str(seq), "0", str(it.frame), str(it.command), _wpl_num(it.param1),
-            _wpl_num(it.param2), _wpl_num(it.param3), _wpl_num(it.param4), x, y,
-            _wpl_num(it.z), str(int(it.autocontinue)),
-        ]))
+        out.append(
+            "\t".join(
+                [
+                    str(seq),
+                    "0",
+                    str(it.frame),
+                    str(it.command),
+                    _wpl_num(it.param1),
+                    _wpl_num(it.param2),
+                    _wpl_num(it.param3),
+                    _wpl_num(it.param4),
+                    x,
+                    y,
+                    _wpl_num(it.z),
+                    str(int(it.autocontinue)),
+                ]
+            )
+        )
     Path(path).write_text("\n".join(out) + "\n", encoding="utf-8")
 
 

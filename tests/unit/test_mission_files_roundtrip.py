@@ -36,12 +36,18 @@ def _mission() -> Mission:
             MissionItem.change_speed(2.5),
             MissionItem.waypoint_local(ORIGIN, 300.0, 0.0, 40.0, acceptance_radius_m=10.0),
             MissionItem.formation_switch(1),
-            MissionItem.waypoint_local(ORIGIN, 600.0, -25.5, 50.0, acceptance_radius_m=8.0, hold_s=3.0),
+            MissionItem.waypoint_local(
+                ORIGIN, 600.0, -25.5, 50.0, acceptance_radius_m=8.0, hold_s=3.0
+            ),
             MissionItem.formation_switch(3),
             MissionItem.waypoint(-33.8688197, 151.2092955, 12.25, acceptance_radius_m=5.0),
             # A raw item outside the YAML shorthands: loiter time in the relative-altitude frame.
-            MissionItem.from_file_values(3, mav.MAV_CMD_NAV_LOITER_TIME,
-                                         [30.0, 0.0, 15.0, math.nan, 41.46, -8.28, 35.0], False),
+            MissionItem.from_file_values(
+                3,
+                mav.MAV_CMD_NAV_LOITER_TIME,
+                [30.0, 0.0, 15.0, math.nan, 41.46, -8.28, 35.0],
+                False,
+            ),
         ),
     )
 
@@ -105,8 +111,12 @@ def test_wpl_file_is_what_mavproxy_loads(tmp_path: Path) -> None:
     assert home.x == pytest.approx(m.home.lat_deg, abs=1e-9)
     for seq, it in enumerate(m.items, start=1):
         w = loader.wp(seq)
-        assert (w.seq, w.frame, w.command, bool(w.autocontinue)) == (seq, it.frame, it.command,
-                                                                      it.autocontinue)
+        assert (w.seq, w.frame, w.command, bool(w.autocontinue)) == (
+            seq,
+            it.frame,
+            it.command,
+            it.autocontinue,
+        )
         assert MissionItem.from_mavlink(w) == it
 
 

@@ -18,26 +18,56 @@ VALID: dict[str, Any] = {
     "seed": 1,
     "origin": {"lat_deg": 41.45, "lon_deg": -8.29, "alt_m": 200.0},
     "airships": [
-        {"id": 1, "model": "ship.yaml", "start": {"north_m": 0, "east_m": 0, "h_up_m": 30, "yaw_deg": 0}},
-        {"id": 2, "model": "ship.yaml", "start": {"north_m": -30, "east_m": 0, "h_up_m": 30, "yaw_deg": 0}},
-        {"id": 3, "model": "ship.yaml", "start": {"north_m": -60, "east_m": 0, "h_up_m": 30, "yaw_deg": 0}},
+        {
+            "id": 1,
+            "model": "ship.yaml",
+            "start": {"north_m": 0, "east_m": 0, "h_up_m": 30, "yaw_deg": 0},
+        },
+        {
+            "id": 2,
+            "model": "ship.yaml",
+            "start": {"north_m": -30, "east_m": 0, "h_up_m": 30, "yaw_deg": 0},
+        },
+        {
+            "id": 3,
+            "model": "ship.yaml",
+            "start": {"north_m": -60, "east_m": 0, "h_up_m": 30, "yaw_deg": 0},
+        },
     ],
     "formations": [
-        {"name": "column", "rows": [
-            {"id": 1, "leader": 0, "l_d_m": 5, "dgamma_d_deg": 0, "dh_m": 30},
-            {"id": 2, "leader": 1, "l_d_m": 30, "dgamma_d_deg": 0, "dh_m": 0},
-            {"id": 3, "leader": 2, "l_d_m": 30, "dgamma_d_deg": 0, "dh_m": 0}]},
-        {"name": "v", "rows": [
-            {"id": 1, "leader": 0, "l_d_m": 5, "dgamma_d_deg": 0, "dh_m": 30},
-            {"id": 2, "leader": 1, "l_d_m": 30, "dgamma_d_deg": 45, "dh_m": 0},
-            {"id": 3, "leader": 1, "l_d_m": 30, "dgamma_d_deg": -45, "dh_m": 0}]},
+        {
+            "name": "column",
+            "rows": [
+                {"id": 1, "leader": 0, "l_d_m": 5, "dgamma_d_deg": 0, "dh_m": 30},
+                {"id": 2, "leader": 1, "l_d_m": 30, "dgamma_d_deg": 0, "dh_m": 0},
+                {"id": 3, "leader": 2, "l_d_m": 30, "dgamma_d_deg": 0, "dh_m": 0},
+            ],
+        },
+        {
+            "name": "v",
+            "rows": [
+                {"id": 1, "leader": 0, "l_d_m": 5, "dgamma_d_deg": 0, "dh_m": 30},
+                {"id": 2, "leader": 1, "l_d_m": 30, "dgamma_d_deg": 45, "dh_m": 0},
+                {"id": 3, "leader": 1, "l_d_m": 30, "dgamma_d_deg": -45, "dh_m": 0},
+            ],
+        },
     ],
-    "mission": {"cruise_speed_mps": 2.5, "items": [
-        {"waypoint": {"north_m": 200, "east_m": 0, "h_up_m": 30}},
-        {"formation": "v"},
-        {"waypoint": {"north_m": 400, "east_m": 0, "h_up_m": 30}}]},
-    "success": {"distance_error_max_pct": 5, "bearing_error_max_deg": 5, "settle_time_s": 60,
-                "min_separation_m": 15, "lead_target_radius_m": 10, "max_sim_duration_s": 300},
+    "mission": {
+        "cruise_speed_mps": 2.5,
+        "items": [
+            {"waypoint": {"north_m": 200, "east_m": 0, "h_up_m": 30}},
+            {"formation": "v"},
+            {"waypoint": {"north_m": 400, "east_m": 0, "h_up_m": 30}},
+        ],
+    },
+    "success": {
+        "distance_error_max_pct": 5,
+        "bearing_error_max_deg": 5,
+        "settle_time_s": 60,
+        "min_separation_m": 15,
+        "lead_target_radius_m": 10,
+        "max_sim_duration_s": 300,
+    },
 }
 
 
@@ -128,6 +158,7 @@ def test_formation_leader_missing(tmp_path: Path, models: Path) -> None:
 def test_formation_cycle(tmp_path: Path, models: Path) -> None:
     def cycle(d):
         d["formations"][0]["rows"][1]["leader"] = 3
+
     _rejects(_mutated(tmp_path, cycle), models, "formations[0].rows", "never reaches the lead")
 
 
@@ -143,8 +174,16 @@ def test_formation_without_row_for_an_airship(tmp_path: Path, models: Path) -> N
 
 def test_formation_row_for_unknown_airship(tmp_path: Path, models: Path) -> None:
     def extra(d):
-        d["formations"][0]["rows"].append({"id": 9, "leader": 3, "l_d_m": 30, "dgamma_d_deg": 0, "dh_m": 0})
-    _rejects(_mutated(tmp_path, extra), models, "formations[0].rows[3].id", "airship 9 is not in airships")
+        d["formations"][0]["rows"].append(
+            {"id": 9, "leader": 3, "l_d_m": 30, "dgamma_d_deg": 0, "dh_m": 0}
+        )
+
+    _rejects(
+        _mutated(tmp_path, extra),
+        models,
+        "formations[0].rows[3].id",
+        "airship 9 is not in airships",
+    )
 
 
 def test_formations_with_different_leads(tmp_path: Path, models: Path) -> None:
@@ -152,13 +191,17 @@ def test_formations_with_different_leads(tmp_path: Path, models: Path) -> None:
         d["formations"][1]["rows"] = [
             {"id": 2, "leader": 0, "l_d_m": 5, "dgamma_d_deg": 0, "dh_m": 30},
             {"id": 1, "leader": 2, "l_d_m": 30, "dgamma_d_deg": 0, "dh_m": 0},
-            {"id": 3, "leader": 1, "l_d_m": 30, "dgamma_d_deg": 0, "dh_m": 0}]
+            {"id": 3, "leader": 1, "l_d_m": 30, "dgamma_d_deg": 0, "dh_m": 0},
+        ]
+
     _rejects(_mutated(tmp_path, swap), models, "formations: all formations must have the same lead")
 
 
 def test_switch_to_unknown_formation(tmp_path: Path, models: Path) -> None:
     p = _mutated(tmp_path, lambda d: d["mission"]["items"][1].update(formation="wedge"))
-    err = _rejects(p, models, "mission.items[1].formation", "unknown formation 'wedge'", "column, v")
+    err = _rejects(
+        p, models, "mission.items[1].formation", "unknown formation 'wedge'", "column, v"
+    )
     assert "wedge" in p.read_text().splitlines()[err.issues[0].line - 1]
 
 
@@ -206,13 +249,16 @@ def test_start_too_close(tmp_path: Path, models: Path) -> None:
 
 
 def test_waypoint_inside_obstacle(tmp_path: Path, models: Path) -> None:
-    p = _mutated(tmp_path, lambda d: d.update(
-        obstacles=[{"north_m": 395, "east_m": 0, "radius_m": 20}]))
+    p = _mutated(
+        tmp_path, lambda d: d.update(obstacles=[{"north_m": 395, "east_m": 0, "radius_m": 20}])
+    )
     _rejects(p, models, "mission.items[2].waypoint", "inside obstacles[0]")
 
 
 def test_lockstep_rates(tmp_path: Path, models: Path) -> None:
-    p = _mutated(tmp_path, lambda d: d.update(simulation={"physics_dt_s": 0.03, "formation_rate_hz": 10}))
+    p = _mutated(
+        tmp_path, lambda d: d.update(simulation={"physics_dt_s": 0.03, "formation_rate_hz": 10})
+    )
     _rejects(p, models, "simulation.formation_rate_hz", "whole number of physics steps")
 
 
@@ -224,8 +270,12 @@ def test_speedup_max_or_positive(tmp_path: Path, models: Path) -> None:
 
 
 def test_bus_endpoints(tmp_path: Path, models: Path) -> None:
-    ok = _mutated(tmp_path, lambda d: d.update(bus={"router_listen": ["tcp/0.0.0.0:7447"],
-                                                    "router_connect": ["tcp/10.0.0.2:7447"]}))
+    ok = _mutated(
+        tmp_path,
+        lambda d: d.update(
+            bus={"router_listen": ["tcp/0.0.0.0:7447"], "router_connect": ["tcp/10.0.0.2:7447"]}
+        ),
+    )
     assert load_scenario(ok, airships_dir=models).bus.router_connect == ["tcp/10.0.0.2:7447"]
     bad = _mutated(tmp_path, lambda d: d.update(bus={"router_connect": ["10.0.0.2:7447"]}))
     _rejects(bad, models, "bus.router_connect", "not a Zenoh endpoint")
@@ -240,5 +290,8 @@ def test_several_problems_reported_together(tmp_path: Path, models: Path) -> Non
     def two(d):
         d["airships"][0]["start"]["yaw_deg"] = "x"
         d["success"]["min_separation_m"] = -1
-    err = _rejects(_mutated(tmp_path, two), models, "airships[0].start.yaw_deg", "success.min_separation_m")
+
+    err = _rejects(
+        _mutated(tmp_path, two), models, "airships[0].start.yaw_deg", "success.min_separation_m"
+    )
     assert len(err.issues) == 2

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
@@ -38,7 +39,7 @@ def test_shipped_scenario_loads_and_is_flyable(path: Path) -> None:
     assert speeds and max(speeds) <= 4.0  # thruster-only altitude control saturates above ~5 m/s
     # Straight-line flight time at the slowest commanded speed fits the duration limit.
     pts = [(0.0, 0.0)] + [it.local_neu(s.origin.geo)[:2] for it in plan.items if it.command == 16]
-    length_m = sum(math.dist(a, b) for a, b in zip(pts, pts[1:]))
+    length_m = sum(math.dist(a, b) for a, b in itertools.pairwise(pts))
     assert length_m / min(speeds) < s.success.max_sim_duration_s <= 600.0
     assert s.success.distance_error_max_pct == 5.0 and s.success.bearing_error_max_deg == 5.0
     n, e, d = s.final_target_ned_m()
@@ -52,8 +53,10 @@ def test_fig7_switches_line_column_v_oblique_at_waypoints(loaded: dict[str, Scen
     assert s.formation_names == ("line", "column", "v", "oblique_stepped")
     assert s.initial_formation_index == 0
     items = s.mission_plan().items
-    kinds = ["wp" if it.command == 16 else "sw" if it.command == MAV_CMD_FORMATION_SWITCH else "spd"
-             for it in items]
+    kinds = [
+        "wp" if it.command == 16 else "sw" if it.command == MAV_CMD_FORMATION_SWITCH else "spd"
+        for it in items
+    ]
     assert kinds == ["spd", "wp", "sw", "wp", "sw", "wp", "sw", "wp"]
     assert [int(it.param1) for it in items if it.command == MAV_CMD_FORMATION_SWITCH] == [1, 2, 3]
     # The same matrices as the formation module's presets for the paper's shapes.
