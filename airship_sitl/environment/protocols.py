@@ -32,11 +32,14 @@ class BodyDisturbance(Protocol):
     """A generalized force added to the thrusters' tau (airship_model.md eq. tau_dist, section 2.2)."""
 
     def tau_body(
-        self, t_s: float, R_ned_body: np.ndarray, v_body_rel_mps: np.ndarray
+        self, t_s: float, R_ned_body: np.ndarray, v_body_rel_mps: np.ndarray,
+        p_ned_m: np.ndarray | None = None,
     ) -> np.ndarray:
         """(6,) body-frame disturbance [X, Y, Z, K, M, N] in N and N m at sim time t_s (s).
 
         R_ned_body (3, 3) rotates body FRD vectors into NED; v_body_rel_mps (3,) is the body's
-        velocity relative to the air the physics sees, in body FRD, m/s.
+        velocity relative to the air the physics sees, in body FRD, m/s; p_ned_m (3,) the body
+        origin's position (local NED, m). Disturbances that depend on height (the paper mode's
+        eq. 14 wind) require p_ned_m and raise ValueError without it.
         """
         ...

@@ -128,6 +128,7 @@ class ShearWind:
         self.origin_agl_m = float(origin_agl_m)
         self.e_along_ned, self.e_cross_ned = wind_axes_ned(self.from_deg)
         self._gain = self.W20_mps / math.log(self.h_ref_m / self.z0_m)
+        self._ex, self._ey = float(self.e_along_ned[0]), float(self.e_along_ned[1])
 
     def speed_mps(self, h_agl_m: float) -> float:
         """Mean wind speed u_w (m/s) at height h_agl_m above ground (m)."""
@@ -136,4 +137,6 @@ class ShearWind:
 
     def wind_ned(self, p_ned_m: np.ndarray, t_s: float) -> np.ndarray:
         """(3,) mean air velocity (NED, m/s) at p_ned_m; independent of t_s."""
-        return self.speed_mps(self.origin_agl_m - float(p_ned_m[2])) * self.e_along_ned
+        h = min(max(self.origin_agl_m - float(p_ned_m[2]), self.h_min_m), self.h_max_m)
+        u = self._gain * math.log(h / self.z0_m)
+        return np.array((u * self._ex, u * self._ey, 0.0))
