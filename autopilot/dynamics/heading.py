@@ -177,14 +177,26 @@ def oblique_weights(l_m: float, l_d_m: float, mu_m: float) -> tuple[float, float
     return w_a, 1.0 - w_a
 
 
+def oblique_swing(dgamma_d: float) -> float:
+    """Angle delta (rad) by which gamma_attract / gamma_repel are turned from gamma + dgamma_d:
+    min(pi/4, |dgamma_d|). The paper uses pi/4 for every oblique (eqs. 21, 23). For
+    |dgamma_d| < pi/4 that swings the attractor past the leader's bearing, and the closed loop has a
+    second, wrong stable state: at 10 deg a follower starting 30 % too far settled 42 % off with a
+    44 deg bearing error. Capping the swing at |dgamma_d| (note 3.4's optional smaller offset)
+    removes it; for |dgamma_d| >= 45 deg it is the paper's pi/4."""
+    return min(math.pi / 4.0, abs(dgamma_d))
+
+
 def oblique_directions(gamma: float, dgamma_d: float) -> tuple[float, float]:
     """(gamma_attract, gamma_repel) (rad) of eqs. 21 and 23 with the sign correction of note 3.4 /
-    4 item 6: gamma + dgamma_d - s*pi/4 and gamma + dgamma_d + s*pi/4 with s = sign(dgamma_d).
-    gamma_attract is turned toward the leader's bearing, gamma_repel away from it, on both sides.
-    The printed s = +1 is right for one side only; on the other the follower runs away."""
+    4 item 6: gamma + dgamma_d - s*delta and gamma + dgamma_d + s*delta with s = sign(dgamma_d),
+    delta = oblique_swing(dgamma_d) (pi/4 in the paper). gamma_attract is turned toward the
+    leader's bearing, gamma_repel away from it, on both sides. The printed s = +1 is right for one
+    side only; on the other the follower runs away."""
     s = math.copysign(1.0, dgamma_d) if dgamma_d != 0.0 else 0.0
+    delta = oblique_swing(dgamma_d)
     psi_d = gamma + dgamma_d
-    return psi_d - s * math.pi / 4.0, psi_d + s * math.pi / 4.0
+    return psi_d - s * delta, psi_d + s * delta
 
 
 def f_oblique(
@@ -198,9 +210,9 @@ def f_oblique(
 ) -> float:
     """Oblique formation (eqs. 19-24, sign-corrected), rad/s:
     -lambda_obl [w_a(l) sin(psi - gamma_attract) + w_r(l) sin(psi - gamma_repel)].
-    Resultant attractor psi* = gamma + dgamma_d - s atan(tanh((l - l_d) / (2 mu))) (see
-    oblique_attractor): gamma + dgamma_d at l = l_d, turned up to pi/4 toward the leader when too
-    far and away from it when too close."""
+    Resultant attractor psi* = gamma + dgamma_d - s atan(tan(delta) tanh((l - l_d) / (2 mu))) (see
+    oblique_attractor): gamma + dgamma_d at l = l_d, turned up to delta = min(pi/4, |dgamma_d|)
+    toward the leader when too far and away from it when too close."""
     w_a, w_r = oblique_weights(l_m, l_d_m, mu_m)
     g_att, g_rep = oblique_directions(gamma, dgamma_d)
     return -lambda_obl * (w_a * math.sin(psi - g_att) + w_r * math.sin(psi - g_rep))
@@ -242,15 +254,22 @@ def f_formation(
 def oblique_attractor(
     gamma: float, l_m: float, l_d_m: float, dgamma_d: float, mu_m: float
 ) -> float:
-    """Closed-form attractor of f_oblique (note 3.4, checked there numerically), rad (wrapped):
-    gamma + dgamma_d - s * atan(tanh((l - l_d) / (2 mu)))."""
+    """Closed-form attractor of f_oblique (note 3.4 for delta = pi/4, checked there numerically;
+    tested here against the root for every delta), rad (wrapped):
+    gamma + dgamma_d - s * atan(tan(delta) tanh((l - l_d) / (2 mu)))."""
     s = math.copysign(1.0, dgamma_d) if dgamma_d != 0.0 else 0.0
-    return wrap(gamma + dgamma_d - s * math.atan(math.tanh((l_m - l_d_m) / (2.0 * mu_m))))
+    k = math.tanh((l_m - l_d_m) / (2.0 * mu_m))
+    return wrap(gamma + dgamma_d - s * math.atan(math.tan(oblique_swing(dgamma_d)) * k))
 
 
-def oblique_relaxation_rate(l_m: float, l_d_m: float, lambda_obl: float, mu_m: float) -> float:
-    """Relaxation rate (1/s) of f_oblique at its attractor (note 3.4):
-    lambda_obl * sqrt((1 + (2 w_a - 1)^2) / 2), between lambda_obl/sqrt(2) (at l = l_d) and
-    lambda_obl."""
+def oblique_relaxation_rate(
+    l_m: float, l_d_m: float, dgamma_d: float, lambda_obl: float, mu_m: float
+) -> float:
+    """Relaxation rate (1/s) of f_oblique at its attractor: lambda_obl * sqrt(cos^2 delta +
+    sin^2 delta (2 w_a - 1)^2); for delta = pi/4 this is note 3.4's
+    lambda_obl sqrt((1 + (2 w_a - 1)^2) / 2). Smallest at l = l_d: lambda_obl cos(delta) >=
+    lambda_obl / sqrt(2), the value the time-scale rules use."""
     w_a, _ = oblique_weights(l_m, l_d_m, mu_m)
-    return lambda_obl * math.sqrt((1.0 + (2.0 * w_a - 1.0) ** 2) / 2.0)
+    delta = oblique_swing(dgamma_d)
+    k = 2.0 * w_a - 1.0
+    return lambda_obl * math.sqrt(math.cos(delta) ** 2 + (math.sin(delta) * k) ** 2)

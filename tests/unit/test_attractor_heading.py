@@ -155,12 +155,13 @@ def test_oblique_attractor_sits_at_gamma_plus_dgamma_at_the_desired_distance(
     assert len(att) == 1
     assert hd.wrap(att[0] - (gamma + dg)) == pytest.approx(0.0, abs=1e-9)
     assert slope(f, att[0]) == pytest.approx(
-        -hd.oblique_relaxation_rate(l_d, l_d, 0.25, mu), rel=1e-5
+        -hd.oblique_relaxation_rate(l_d, l_d, dg, 0.25, mu), rel=1e-5
     )
-    assert slope(f, att[0]) == pytest.approx(-0.25 / math.sqrt(2.0), rel=1e-5)
+    assert slope(f, att[0]) == pytest.approx(-0.25 * math.cos(hd.oblique_swing(dg)), rel=1e-5)
+    assert slope(f, att[0]) <= -0.25 / math.sqrt(2.0) + 1e-9  # the rate the time-scale rules use
 
 
-@pytest.mark.parametrize("dgamma_deg", [45.0, -45.0, 90.0, -90.0])
+@pytest.mark.parametrize("dgamma_deg", [45.0, -45.0, 90.0, -90.0, 10.0, -10.0, 60.0])
 def test_oblique_attractor_turns_toward_the_leader_when_too_far_and_away_when_too_close(
     dgamma_deg: float,
 ) -> None:
@@ -171,13 +172,19 @@ def test_oblique_attractor_turns_toward_the_leader_when_too_far_and_away_when_to
         f = lambda p, l=l: hd.f_oblique(p, gamma, l, l_d, dg, lam, mu)
         (psi_star,) = attractors(f)
         assert slope(f, psi_star) < 0.0
+        assert slope(f, psi_star) == pytest.approx(
+            -hd.oblique_relaxation_rate(l, l_d, dg, lam, mu), rel=1e-4
+        )
         assert psi_star == pytest.approx(hd.oblique_attractor(gamma, l, l_d, dg, mu), abs=1e-9)
-        offset = abs(hd.wrap(psi_star - gamma))  # angle between heading and leader bearing
+        side = hd.wrap(psi_star - gamma)  # angle between heading and leader bearing
+        offset = abs(side)
         if l > l_d:
             assert offset < abs(dg)
         elif l < l_d:
             assert offset > abs(dg)
-        assert abs(offset - abs(dg)) < math.pi / 4.0
+        assert abs(offset - abs(dg)) < min(math.pi / 4.0, abs(dg))
+        # Never swung past the leader's bearing onto the other side.
+        assert math.copysign(1.0, side) == math.copysign(1.0, dg)
         if previous_offset is not None:
             assert offset < previous_offset  # monotonic shift with distance
         previous_offset = offset

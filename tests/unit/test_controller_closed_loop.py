@@ -178,6 +178,13 @@ def test_follower_converges_to_its_place(name: str, dgamma_deg: float, omega: fl
         assert abs(worst["right_min"]) < 3.0 and abs(worst["right_max"]) < 3.0
 
 
+@pytest.mark.parametrize("dgamma_deg", [10.0, -10.0])
+def test_shallow_oblique_converges_from_too_far(dgamma_deg: float) -> None:
+    """With the paper's fixed pi/4 swing this start settled 42 % off (oblique_swing)."""
+    worst = fly_follower(dgamma_deg, 0.0, start=(1.3, 20.0, 20.0))
+    assert worst["dist"] < 0.05 and worst["bearing_deg"] < 5.0, worst
+
+
 @pytest.mark.parametrize("turn", [0.01, -0.01], ids=["turning right", "turning left"])
 def test_v_arms_hold_their_place_on_the_inside_and_the_outside_of_a_turn(turn: float) -> None:
     for dg in (30.0, -30.0):
