@@ -15,7 +15,12 @@ import time
 import numpy as np
 
 from airship_sitl.environment import (
-    CalmAir, DrydenWind, PaperModeDisturbance, ShearWind, WindConfig, build_environment,
+    CalmAir,
+    DrydenWind,
+    PaperModeDisturbance,
+    ShearWind,
+    WindConfig,
+    build_environment,
 )
 
 
@@ -43,8 +48,9 @@ def main() -> None:
     assert isinstance(dryden, DrydenWind)
     shear = dryden.shear
     calm = CalmAir()
-    paper = PaperModeDisturbance(1, 1, np.array([60.0, 5.0, 60.0, 30.0, 113.0, 55.0]),
-                                 ShearWind(5.0, 30.0, law="paper_eq14"))
+    paper = PaperModeDisturbance(
+        1, 1, np.array([60.0, 5.0, 60.0, 30.0, 113.0, 55.0]), ShearWind(5.0, 30.0, law="paper_eq14")
+    )
     dt = 0.02
     p_layer = np.array([12.0, -3.0, -float(dryden.layer_h_m[7])])
     p_between = np.array([12.0, -3.0, -60.0])
@@ -54,14 +60,21 @@ def main() -> None:
     out = {
         "n_modes_per_component_and_layer": cfg.n_modes,
         "build_environment_s": round(build_s, 3),
-        "calm_air": _per_call_us(lambda i: calm.wind_ned(p_between, i * dt), args.calls, args.repeats),
-        "shear": _per_call_us(lambda i: shear.wind_ned(p_between, i * dt), args.calls, args.repeats),
+        "calm_air": _per_call_us(
+            lambda i: calm.wind_ned(p_between, i * dt), args.calls, args.repeats
+        ),
+        "shear": _per_call_us(
+            lambda i: shear.wind_ned(p_between, i * dt), args.calls, args.repeats
+        ),
         "dryden_at_layer_height": _per_call_us(
-            lambda i: dryden.wind_ned(p_layer, i * dt), args.calls, args.repeats),
+            lambda i: dryden.wind_ned(p_layer, i * dt), args.calls, args.repeats
+        ),
         "dryden_between_layers": _per_call_us(
-            lambda i: dryden.wind_ned(p_between, i * dt), args.calls, args.repeats),
+            lambda i: dryden.wind_ned(p_between, i * dt), args.calls, args.repeats
+        ),
         "paper_mode_tau_body": _per_call_us(
-            lambda i: paper.tau_body(i * dt, R, v, p_between), args.calls, args.repeats),
+            lambda i: paper.tau_body(i * dt, R, v, p_between), args.calls, args.repeats
+        ),
     }
     print(json.dumps(out, indent=2))
 

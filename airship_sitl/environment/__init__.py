@@ -12,7 +12,16 @@ from airship_sitl.environment.protocols import BodyDisturbance, WindField
 from airship_sitl.environment.shear import CalmAir, ShearWind, shear_speed_mps
 
 __all__ = [
-    "BodyDisturbance", "CalmAir", "DrydenWind", "NoDisturbance", "PaperModeDisturbance",
-    "ShearWind", "WindConfig", "WindField", "build_environment", "dryden_correlation",
-    "dryden_parameters", "shear_speed_mps",
+    "BodyDisturbance",
+    "CalmAir",
+    "DrydenWind",
+    "NoDisturbance",
+    "PaperModeDisturbance",
+    "ShearWind",
+    "WindConfig",
+    "WindField",
+    "build_environment",
+    "dryden_correlation",
+    "dryden_parameters",
+    "shear_speed_mps",
 ]

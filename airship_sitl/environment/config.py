@@ -58,7 +58,13 @@ class WindConfig(BaseModel):
     n_modes: int = Field(default=128, ge=8, le=4096, multiple_of=8)
 
     paper_noise_std_frac: tuple[float, float, float, float, float, float] = (
-        0.5, 0.5, 0.5, 0.0, 0.0, 0.0)
+        0.5,
+        0.5,
+        0.5,
+        0.0,
+        0.0,
+        0.0,
+    )
     paper_noise_hold_s: float = _finite(default=0.05, gt=0.0)
     paper_wind_drag_Ns2pm2: tuple[float, float, float] = (0.2, 10.0, 10.0)
 
@@ -77,10 +83,16 @@ class WindConfig(BaseModel):
         return v
 
     @model_validator(mode="after")
-    def _one_intensity(self) -> "WindConfig":
-        given = [n for n in ("turbulence_W20_mps", "intensity", "sigma_mps") if getattr(self, n) is not None]
+    def _one_intensity(self) -> WindConfig:
+        given = [
+            n
+            for n in ("turbulence_W20_mps", "intensity", "sigma_mps")
+            if getattr(self, n) is not None
+        ]
         if len(given) > 1:
-            raise ValueError(f"give at most one of turbulence_W20_mps, intensity, sigma_mps (got {given})")
+            raise ValueError(
+                f"give at most one of turbulence_W20_mps, intensity, sigma_mps (got {given})"
+            )
         if self.z0_m is not None and self.shear_law == "paper_eq14" and self.z0_m >= 1.0:
             raise ValueError("z0_m must be < 1 m for law paper_eq14")
         return self
@@ -111,12 +123,19 @@ def build_environment(
     body force.
     """
     shear = ShearWind(
-        cfg.W20_mps, cfg.from_deg, z0_m=cfg.z0_m, category=cfg.z0_category,
-        law=cfg.shear_law, origin_agl_m=cfg.origin_agl_m,
+        cfg.W20_mps,
+        cfg.from_deg,
+        z0_m=cfg.z0_m,
+        category=cfg.z0_category,
+        law=cfg.shear_law,
+        origin_agl_m=cfg.origin_agl_m,
     )
     if cfg.turbulence == "paper":
         dist = PaperModeDisturbance(
-            cfg.seed, airship_id, tau_max, shear,
+            cfg.seed,
+            airship_id,
+            tau_max,
+            shear,
             noise_std_frac=cfg.paper_noise_std_frac,
             noise_hold_s=cfg.paper_noise_hold_s,
             wind_drag_Ns2pm2=cfg.paper_wind_drag_Ns2pm2,
@@ -124,8 +143,12 @@ def build_environment(
         return CalmAir(), dist
     if cfg.turbulence == "dryden":
         wind: WindField = DrydenWind(
-            shear, cfg.seed, turbulence_W20_mps=cfg.dryden_W20_mps, sigma_mps=cfg.sigma_mps,
-            length_scale_m=cfg.length_scale_m, n_modes=cfg.n_modes,
+            shear,
+            cfg.seed,
+            turbulence_W20_mps=cfg.dryden_W20_mps,
+            sigma_mps=cfg.sigma_mps,
+            length_scale_m=cfg.length_scale_m,
+            n_modes=cfg.n_modes,
         )
         return wind, NoDisturbance()
     return (CalmAir() if cfg.W20_mps == 0.0 else shear), NoDisturbance()

@@ -39,19 +39,21 @@ from numba import njit
 
 from airship_sitl.environment.shear import FT_M, ShearWind
 
-DRYDEN_H_MIN_M = 10.0 * FT_M       # 3.048 m: MIL-F-8785C uses h >= 10 ft for the low-altitude model
-DRYDEN_H_MAX_M = 1000.0 * FT_M     # 304.8 m: top of the low-altitude model
-N_LAYERS = 13                      # height ratio 100^(1/12) = 1.468 between layers
-INTENSITY_W20_MPS = {              # MIL-F-8785C: W20 = 15 / 30 / 45 kt
+DRYDEN_H_MIN_M = 10.0 * FT_M  # 3.048 m: MIL-F-8785C uses h >= 10 ft for the low-altitude model
+DRYDEN_H_MAX_M = 1000.0 * FT_M  # 304.8 m: top of the low-altitude model
+N_LAYERS = 13  # height ratio 100^(1/12) = 1.468 between layers
+INTENSITY_W20_MPS = {  # MIL-F-8785C: W20 = 15 / 30 / 45 kt
     "light": 15.0 * 0.514444,
     "moderate": 30.0 * 0.514444,
     "severe": 45.0 * 0.514444,
 }
-_MAX_KL = 1.0e5                    # cap on k*L of a mode; the energy above it is ~1e-5 of sigma^2
-_SEED_TAG = 0x44525944             # "DRYD": keeps this stream apart from others built from the seed
+_MAX_KL = 1.0e5  # cap on k*L of a mode; the energy above it is ~1e-5 of sigma^2
+_SEED_TAG = 0x44525944  # "DRYD": keeps this stream apart from others built from the seed
 
 
-def dryden_parameters(h_agl_m: float, W20_mps: float) -> tuple[float, float, float, float, float, float]:
+def dryden_parameters(
+    h_agl_m: float, W20_mps: float
+) -> tuple[float, float, float, float, float, float]:
     """MIL-F-8785C low-altitude Dryden parameters at height h_agl_m (m above ground).
 
     Returns (sigma_u, sigma_v, sigma_w) in m/s and (L_u, L_v, L_w) in m for W20_mps, the mean
@@ -148,7 +150,7 @@ def _sample_component_modes(
 # a particular compilation (with fastmath=True a fresh compile and a cached one differed in the
 # last bits, which breaks "every process evaluates the same field").
 _FP = {"nnan", "ninf", "nsz"}
-_ROUND = 6755399441055744.0        # 1.5 * 2^52: (x + _ROUND) - _ROUND rounds x to an integer
+_ROUND = 6755399441055744.0  # 1.5 * 2^52: (x + _ROUND) - _ROUND rounds x to an integer
 
 
 @njit(inline="always", fastmath=_FP)
@@ -161,18 +163,37 @@ def _fast_cos(x: float) -> float:
     half = (0.5 * n + _ROUND) - _ROUND
     sgn = 1.0 - 2.0 * abs(n - 2.0 * half)
     z = r * r
-    return sgn * r * (1.0 + z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0 + z * (
-        1.0 / 362880.0 + z * (-1.0 / 39916800.0 + z * (1.0 / 6227020800.0)))))))
+    return (
+        sgn
+        * r
+        * (
+            1.0
+            + z
+            * (
+                -1.0 / 6.0
+                + z
+                * (
+                    1.0 / 120.0
+                    + z
+                    * (
+                        -1.0 / 5040.0
+                        + z * (1.0 / 362880.0 + z * (-1.0 / 39916800.0 + z * (1.0 / 6227020800.0)))
+                    )
+                )
+            )
+        )
+    )
 
 
 @njit(fastmath=_FP)
-def _mode_sum(modes: np.ndarray, j: int, c: int, px: float, py: float, pz: float, t: float,
-              buf: np.ndarray) -> float:
+def _mode_sum(
+    modes: np.ndarray, j: int, c: int, px: float, py: float, pz: float, t: float, buf: np.ndarray
+) -> float:
     # Unit-variance sum sqrt(2/N) sum_n cos(k_n . p - omega_n t + phi_n) of layer j, component c.
     m = modes[j, c]
     kx, ky, kz, om, ph = m[0], m[1], m[2], m[3], m[4]
     n = m.shape[1]
-    for i in range(n):                 # elementwise: vectorizes without reassociation
+    for i in range(n):  # elementwise: vectorizes without reassociation
         buf[i] = _fast_cos(kx[i] * px + ky[i] * py + kz[i] * pz - om[i] * t + ph[i])
     # Eight running sums in a fixed order (N is a multiple of 8), combined pairwise.
     a0 = a1 = a2 = a3 = a4 = a5 = a6 = a7 = 0.0
@@ -197,8 +218,16 @@ _N_PARAMS = 16
 
 
 @njit(fastmath=_FP)
-def _wind_kernel(modes: np.ndarray, params: np.ndarray, px: float, py: float, pz: float,
-                 t: float, out: np.ndarray, buf: np.ndarray) -> None:
+def _wind_kernel(
+    modes: np.ndarray,
+    params: np.ndarray,
+    px: float,
+    py: float,
+    pz: float,
+    t: float,
+    out: np.ndarray,
+    buf: np.ndarray,
+) -> None:
     h = params[_P_ORIGIN] - pz
     hm = min(max(h, params[_P_HMIN]), params[_P_HMAX])
     U = params[_P_GAIN] * math.log(hm / params[_P_Z0])
@@ -222,7 +251,7 @@ def _wind_kernel(modes: np.ndarray, params: np.ndarray, px: float, py: float, pz
             s = (math.log(ht) - params[_P_LOGH0]) / params[_P_LOGR]
             j = min(max(int(math.floor(s)), 0), K - 2)
             a = min(max(s - j, 0.0), 1.0)
-            if a > 1.0 - 1e-9:         # on a layer height: that layer alone (no rounding blend)
+            if a > 1.0 - 1e-9:  # on a layer height: that layer alone (no rounding blend)
                 j += 1
                 a = 0.0
             elif a < 1e-9:
@@ -334,7 +363,9 @@ class DrydenWind:
             p[_P_OVERRIDE] = 1.0
             p[_P_SU], p[_P_SV], p[_P_SW] = self.sigma_override_mps
         p[_P_LOGH0] = math.log(self.layer_h_m[0])
-        p[_P_LOGR] = math.log(self.layer_h_m[1] / self.layer_h_m[0]) if len(self.layer_h_m) > 1 else 1.0
+        p[_P_LOGR] = (
+            math.log(self.layer_h_m[1] / self.layer_h_m[0]) if len(self.layer_h_m) > 1 else 1.0
+        )
         self._params = p
 
     def sigmas_mps(self, h_agl_m: float) -> np.ndarray:
@@ -351,7 +382,9 @@ class DrydenWind:
 
     def wind_ned(self, p_ned_m: np.ndarray, t_s: float) -> np.ndarray:
         """(3,) air velocity (NED, m/s) at p_ned_m (NED, m) and sim time t_s (s): mean + gust."""
-        return _wind_one(self._modes, self._params, np.asarray(p_ned_m, dtype=np.float64), float(t_s))
+        return _wind_one(
+            self._modes, self._params, np.asarray(p_ned_m, dtype=np.float64), float(t_s)
+        )
 
     def wind_ned_many(self, P_ned_m: np.ndarray, t_s: np.ndarray) -> np.ndarray:
         """(n, 3) air velocities at n positions P_ned_m (n, 3) and times t_s (n,) (m, s)."""

@@ -26,15 +26,18 @@ import numpy as np
 
 from airship_sitl.environment.shear import ShearWind
 
-_SEED_TAG = 0x50415052          # "PAPR"
-_BLOCK = 4096                   # noise samples generated at a time
+_SEED_TAG = 0x50415052  # "PAPR"
+_BLOCK = 4096  # noise samples generated at a time
 
 
 class NoDisturbance:
     """tau_dist = 0."""
 
     def tau_body(
-        self, t_s: float, R_ned_body: np.ndarray, v_body_rel_mps: np.ndarray,
+        self,
+        t_s: float,
+        R_ned_body: np.ndarray,
+        v_body_rel_mps: np.ndarray,
         p_ned_m: np.ndarray | None = None,
     ) -> np.ndarray:
         """(6,) zeros, N and N m."""
@@ -91,7 +94,7 @@ class PaperModeDisturbance:
         if t_s < 0:
             raise ValueError(f"t_s must be >= 0, got {t_s}")
         # The small offset keeps t = n * hold in sample n despite rounding of t.
-        n = int(math.floor(t_s / self.noise_hold_s + 1e-9))
+        n = math.floor(t_s / self.noise_hold_s + 1e-9)
         b, i = divmod(n, _BLOCK)
         if b != self._block_index:
             ss = np.random.SeedSequence([self.seed, _SEED_TAG, self.airship_id, b])
@@ -107,22 +110,31 @@ class PaperModeDisturbance:
         out[:3] = self._wind_force3(np.asarray(R_ned_body, dtype=float), v_body_rel_mps, p_ned_m)
         return out
 
-    def _wind_force3(self, R: np.ndarray, v_body_rel_mps: np.ndarray, p_ned_m: np.ndarray) -> list[float]:
+    def _wind_force3(
+        self, R: np.ndarray, v_body_rel_mps: np.ndarray, p_ned_m: np.ndarray
+    ) -> list[float]:
         # Plain floats: numpy's per-call overhead on 3-vectors would dominate this.
         u = self.wind.speed_mps(self.wind.origin_agl_m - float(p_ned_m[2]))
-        wn, we = u * self._ex, u * self._ey                       # wind in NED, no vertical part
+        wn, we = u * self._ex, u * self._ey  # wind in NED, no vertical part
         r = R.ravel().tolist()
-        v = v_body_rel_mps.tolist() if isinstance(v_body_rel_mps, np.ndarray) else list(v_body_rel_mps)
+        v = (
+            v_body_rel_mps.tolist()
+            if isinstance(v_body_rel_mps, np.ndarray)
+            else list(v_body_rel_mps)
+        )
         f = []
         for i in range(3):
-            wi = r[i] * wn + r[3 + i] * we                        # (R^T w^n)_i
+            wi = r[i] * wn + r[3 + i] * we  # (R^T w^n)_i
             vi = float(v[i])
             vri = vi - wi
             f.append(self._k[i] * (abs(vi) * vi - abs(vri) * vri))
         return f
 
     def tau_body(
-        self, t_s: float, R_ned_body: np.ndarray, v_body_rel_mps: np.ndarray,
+        self,
+        t_s: float,
+        R_ned_body: np.ndarray,
+        v_body_rel_mps: np.ndarray,
         p_ned_m: np.ndarray | None = None,
     ) -> np.ndarray:
         """(6,) sat_{tau_max/4}(noise + wind force) in body FRD, N and N m.

@@ -32,7 +32,10 @@ class BodyDisturbance(Protocol):
     """A generalized force added to the thrusters' tau (airship_model.md eq. tau_dist, section 2.2)."""
 
     def tau_body(
-        self, t_s: float, R_ned_body: np.ndarray, v_body_rel_mps: np.ndarray,
+        self,
+        t_s: float,
+        R_ned_body: np.ndarray,
+        v_body_rel_mps: np.ndarray,
         p_ned_m: np.ndarray | None = None,
     ) -> np.ndarray:
         """(6,) body-frame disturbance [X, Y, Z, K, M, N] in N and N m at sim time t_s (s).

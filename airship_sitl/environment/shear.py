@@ -32,11 +32,11 @@ from typing import Literal
 import numpy as np
 
 FT_M = 0.3048
-MIL_H_REF_M = 20.0 * FT_M                 # 6.096 m, the height at which W20 is measured
-MIL_H_MIN_M = 3.0 * FT_M                  # 0.9144 m
-MIL_H_MAX_M = 1000.0 * FT_M               # 304.8 m
-MIL_Z0_M = {"C": 0.15 * FT_M, "other": 2.0 * FT_M}           # 0.04572 m, 0.6096 m
-PAPER_H_REF_M = 20.0                      # the printed ln(20/z0), read in metres
+MIL_H_REF_M = 20.0 * FT_M  # 6.096 m, the height at which W20 is measured
+MIL_H_MIN_M = 3.0 * FT_M  # 0.9144 m
+MIL_H_MAX_M = 1000.0 * FT_M  # 304.8 m
+MIL_Z0_M = {"C": 0.15 * FT_M, "other": 2.0 * FT_M}  # 0.04572 m, 0.6096 m
+PAPER_H_REF_M = 20.0  # the printed ln(20/z0), read in metres
 PAPER_H_MIN_M = 1.0
 PAPER_H_MAX_M = 300.0
 PAPER_Z0_M = {"C": 0.0045, "other": 0.18}

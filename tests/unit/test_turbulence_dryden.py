@@ -48,7 +48,7 @@ def _record_at_rest(seed: int, h: float, W20: float = 5.0, from_deg: float = 30.
     U = shear.speed_mps(h)
     su, sv, sw, Lu, Lv, Lw = dryden_parameters(h, W20)
     dt = Lw / U / 10.0
-    n = int(1500.0 * Lu / U / dt)                  # 1500 L_u / U of record
+    n = int(1500.0 * Lu / U / dt)  # 1500 L_u / U of record
     p = np.array([0.0, 0.0, -h])
     g = field.wind_ned_many(np.tile(p, (n, 1)), np.arange(n) * dt) - shear.wind_ned(p, 0.0)
     u, v, w = g @ shear.e_along_ned, g @ shear.e_cross_ned, g[:, 2]
@@ -64,29 +64,31 @@ def test_airship_at_rest_in_wind_sees_dryden_variances_and_correlations(seed, h)
     assert w.std() == pytest.approx(sig[2], rel=0.03)
     for x, Lc, longitudinal in ((u, L[0], True), (v, L[1], False), (w, L[2], False)):
         for frac in (0.5, 1.0):
-            lag = int(round(frac * Lc / U / dt))
+            lag = round(frac * Lc / U / dt)
             expected = float(dryden_correlation(lag * dt * U, Lc, longitudinal))
             assert _autocorr(x, lag) == pytest.approx(expected, abs=0.035), (frac, longitudinal)
     # u at lag L_u/V is e^-1; the lateral channels cross zero at 2 L/V.
-    assert _autocorr(u, int(round(L[0] / U / dt))) == pytest.approx(np.exp(-1.0), abs=0.03)
-    assert abs(_autocorr(v, int(round(2.0 * L[1] / U / dt)))) < 0.04
+    assert _autocorr(u, round(L[0] / U / dt)) == pytest.approx(np.exp(-1.0), abs=0.03)
+    assert abs(_autocorr(v, round(2.0 * L[1] / U / dt))) < 0.04
 
 
 def test_frozen_field_crossed_at_airspeed_follows_dryden_isotropy() -> None:
     # No mean wind (sigma and L given): the field is frozen. Flying east across the configured
     # north axes, the component along the path (v) is the longitudinal one and u, w are lateral.
-    field = DrydenWind(ShearWind(0.0, 0.0), 3, sigma_mps=(1.0, 0.8, 0.5), length_scale_m=(100.0, 100.0, 30.0))
+    field = DrydenWind(
+        ShearWind(0.0, 0.0), 3, sigma_mps=(1.0, 0.8, 0.5), length_scale_m=(100.0, 100.0, 30.0)
+    )
     p = np.array([5.0, -7.0, -40.0])
     assert np.array_equal(field.wind_ned(p, 0.0), field.wind_ned(p, 1.0e4))
     V, dt = 2.0, 1.5
-    t = np.arange(100_000) * dt                    # 3000 L_u of path
+    t = np.arange(100_000) * dt  # 3000 L_u of path
     P = np.stack([np.zeros_like(t), V * t, np.full_like(t, -40.0)], axis=1)
     g = field.wind_ned_many(P, t)
     assert np.std(g, axis=0) == pytest.approx([1.0, 0.8, 0.5], rel=0.06)
     lag100, lag30 = int(100 / V / dt), int(30 / V / dt)
-    assert _autocorr(g[:, 1], lag100) == pytest.approx(np.exp(-1.0), abs=0.1)       # longitudinal
-    assert _autocorr(g[:, 0], lag100) == pytest.approx(np.exp(-1.0) / 2, abs=0.1)   # lateral
-    assert _autocorr(g[:, 2], lag30) == pytest.approx(np.exp(-1.0) / 2, abs=0.1)    # lateral
+    assert _autocorr(g[:, 1], lag100) == pytest.approx(np.exp(-1.0), abs=0.1)  # longitudinal
+    assert _autocorr(g[:, 0], lag100) == pytest.approx(np.exp(-1.0) / 2, abs=0.1)  # lateral
+    assert _autocorr(g[:, 2], lag30) == pytest.approx(np.exp(-1.0) / 2, abs=0.1)  # lateral
     assert _autocorr(g[:, 1], lag100) > _autocorr(g[:, 0], lag100) + 0.1
 
 
@@ -98,8 +100,11 @@ def test_field_is_advected_with_the_mean_wind() -> None:
     p = np.array([30.0, -12.0, -h])
     U = shear.speed_mps(h)
     for tau in (0.7, 13.0, 400.0):
-        assert np.allclose(field.wind_ned(p + U * tau * shear.e_along_ned, 20.0 + tau),
-                           field.wind_ned(p, 20.0), atol=1e-9)
+        assert np.allclose(
+            field.wind_ned(p + U * tau * shear.e_along_ned, 20.0 + tau),
+            field.wind_ned(p, 20.0),
+            atol=1e-9,
+        )
     assert not np.allclose(field.wind_ned(p, 30.0), field.wind_ned(p, 20.0), atol=1e-3)
 
 
@@ -108,10 +113,12 @@ def test_nearby_airships_see_correlated_gusts_distant_ones_do_not() -> None:
     field = DrydenWind(shear, 8)
     h = 50.0
     t = np.arange(20_000) * 2.0
+
     def u_at(east_m: float) -> np.ndarray:
         P = np.tile([0.0, east_m, -h], (t.size, 1))
         return field.wind_ned_many(P, t)[:, 0]
-    ref, near, far = u_at(0.0), u_at(10.0), u_at(2000.0)   # L_u(50 m) = 202 m
+
+    ref, near, far = u_at(0.0), u_at(10.0), u_at(2000.0)  # L_u(50 m) = 202 m
     assert np.corrcoef(ref, near)[0, 1] > 0.9
     assert abs(np.corrcoef(ref, far)[0, 1]) < 0.15
 
@@ -151,15 +158,21 @@ _CODE = (
 
 
 def _in_subprocess(**env: str) -> list[list[float]]:
-    out = subprocess.run([sys.executable, "-c", _CODE], capture_output=True, text=True, check=True,
-                         timeout=60, env={**os.environ, **env})
+    out = subprocess.run(
+        [sys.executable, "-c", _CODE],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+        env={**os.environ, **env},
+    )
     return json.loads(out.stdout)
 
 
 def test_same_seed_same_field_in_separate_objects_and_another_process() -> None:
     a, b = _values(42), _values(42)
     assert a == b
-    assert _in_subprocess() == a                      # bit-identical, not just close
+    assert _in_subprocess() == a  # bit-identical, not just close
 
 
 def test_field_does_not_depend_on_how_the_kernel_was_compiled() -> None:
@@ -176,6 +189,8 @@ def test_different_seeds_give_different_fields() -> None:
 def test_layers_cover_the_low_altitude_range() -> None:
     field = DrydenWind(ShearWind(5.0, 0.0), 0)
     assert len(field.layer_h_m) == N_LAYERS
-    assert field.layer_h_m[0] == pytest.approx(3.048) and field.layer_h_m[-1] == pytest.approx(304.8)
+    assert field.layer_h_m[0] == pytest.approx(3.048) and field.layer_h_m[-1] == pytest.approx(
+        304.8
+    )
     # Each layer is advected with the mean wind of its own height (shear).
     assert np.all(np.diff(field.layer_U_mps) > 0)

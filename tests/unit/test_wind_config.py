@@ -6,8 +6,15 @@ import yaml
 from pydantic import ValidationError
 
 from airship_sitl.environment import (
-    BodyDisturbance, CalmAir, DrydenWind, NoDisturbance, PaperModeDisturbance, ShearWind,
-    WindConfig, WindField, build_environment,
+    BodyDisturbance,
+    CalmAir,
+    DrydenWind,
+    NoDisturbance,
+    PaperModeDisturbance,
+    ShearWind,
+    WindConfig,
+    WindField,
+    build_environment,
 )
 
 TAU_MAX = np.array([60.0, 5.0, 60.0, 30.0, 113.2, 55.0])
@@ -78,7 +85,9 @@ def test_every_process_gets_the_same_field_but_its_own_noise() -> None:
 
 
 def test_sigma_and_length_overrides_reach_the_field() -> None:
-    cfg = WindConfig(turbulence="dryden", sigma_mps=(0.2, 0.1, 0.05), length_scale_m=(8.0, 8.0, 4.0))
+    cfg = WindConfig(
+        turbulence="dryden", sigma_mps=(0.2, 0.1, 0.05), length_scale_m=(8.0, 8.0, 4.0)
+    )
     wind, _ = build_environment(cfg, 1, TAU_MAX)
     assert np.allclose(wind.sigmas_mps(30.0), [0.2, 0.1, 0.05])
     assert np.allclose(wind.length_scales_m(30.0), [8.0, 8.0, 4.0])

@@ -30,15 +30,21 @@ NOTE_TABLE = [
 def test_speeds_match_the_note_table(h, mil_c, mil_o, pap_c, pap_o) -> None:
     assert ShearWind(5.0, 0, category="C").speed_mps(h) == pytest.approx(mil_c, abs=0.006)
     assert ShearWind(5.0, 0, category="other").speed_mps(h) == pytest.approx(mil_o, abs=0.006)
-    assert ShearWind(5.0, 0, category="C", law="paper_eq14").speed_mps(h) == pytest.approx(pap_c, abs=0.006)
-    assert ShearWind(5.0, 0, category="other", law="paper_eq14").speed_mps(h) == pytest.approx(pap_o, abs=0.006)
+    assert ShearWind(5.0, 0, category="C", law="paper_eq14").speed_mps(h) == pytest.approx(
+        pap_c, abs=0.006
+    )
+    assert ShearWind(5.0, 0, category="other", law="paper_eq14").speed_mps(h) == pytest.approx(
+        pap_o, abs=0.006
+    )
 
 
 def test_paper_mode_is_the_printed_formula() -> None:
     # eq. (14): u_w = W6 ln(z/z0) / ln(20/z0), z0 = 0.0045 m (Cat. C), 1 <= z <= 300 m.
     wind = ShearWind(7.0, 0.0, category="C", law="paper_eq14")
     for z in (1.0, 2.5, 6.0, 20.0, 77.0, 300.0):
-        assert wind.speed_mps(z) == pytest.approx(7.0 * math.log(z / 0.0045) / math.log(20 / 0.0045), rel=1e-12)
+        assert wind.speed_mps(z) == pytest.approx(
+            7.0 * math.log(z / 0.0045) / math.log(20 / 0.0045), rel=1e-12
+        )
     assert wind.speed_mps(20.0) == pytest.approx(7.0)
     # At the stated measurement height of 6 m it gives only ~0.86 W6 (the unit mix-up).
     assert wind.speed_mps(6.0) / 7.0 == pytest.approx(0.858, abs=0.002)
@@ -69,7 +75,7 @@ def test_wind_from_north_blows_south_and_from_east_blows_west() -> None:
     assert north[1] == pytest.approx(0.0, abs=1e-12) and north[2] == 0.0
     east = ShearWind(5.0, 90.0).wind_ned(p, 0.0)
     assert east[1] == pytest.approx(-7.15, abs=0.01) and abs(east[0]) < 1e-12
-    sw = ShearWind(5.0, 225.0).wind_ned(p, 0.0)          # from south-west: toward north-east
+    sw = ShearWind(5.0, 225.0).wind_ned(p, 0.0)  # from south-west: toward north-east
     assert sw[0] > 0 and sw[1] > 0 and sw[0] == pytest.approx(sw[1])
 
 
