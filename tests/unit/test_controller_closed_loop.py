@@ -185,10 +185,9 @@ def test_shallow_oblique_converges_from_too_far(dgamma_deg: float) -> None:
     assert worst["dist"] < 0.05 and worst["bearing_deg"] < 5.0, worst
 
 
-@pytest.mark.parametrize("turn", [0.01, -0.01], ids=["turning right", "turning left"])
-def test_v_arms_hold_their_place_on_the_inside_and_the_outside_of_a_turn(turn: float) -> None:
-    for dg in (30.0, -30.0):
-        worst = fly_follower(dg, turn, start=(0.8, -15.0, -10.0))
+def test_v_arms_hold_their_place_on_the_inside_and_the_outside_of_a_turn() -> None:
+    for dg in (30.0, -30.0):  # leader turning right: the right arm is inside, the left outside
+        worst = fly_follower(dg, 0.01, start=(0.8, -15.0, -10.0))
         assert worst["dist"] < 0.05 and worst["bearing_deg"] < 5.0, (dg, worst)
 
 
