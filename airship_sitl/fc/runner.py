@@ -1,0 +1,126 @@
+"""The run loop: puts a `FlightController` on its UDP links and drives it in real time (scaled by
+--speedup) or in lockstep.
+
+Pacing is pluggable (`Pacer`): `RealTimePacer` serves sockets until the next physics step is due
+and returns the clock's sim time; `TickPacer` wraps any tick source with `wait_tick(timeout_s)`
+/ `ack()` (airship_common.lockstep.LockstepClock, FreeRunningClock) and follows the lockstep
+order: wait for tick -> drain sockets -> step to the tick's sim time -> send -> ack.
+"""
+
+from __future__ import annotations
+
+import logging
+import select
+import time
+from typing import Any, Callable, Iterable, Optional, Protocol
+
+from airship_common.clock import Clock
+from airship_sitl.fc.core import FlightController
+from airship_sitl.links.udp import UdpLink
+
+log = logging.getLogger(__name__)
+
+
+class Pacer(Protocol):
+    def wait(self, io_wait: Callable[[float], None]) -> float:
+        """Block until the next step is due, serving I/O through io_wait(timeout_s) meanwhile;
+        return the sim time (s) to advance to."""
+        ...
+
+    def done(self) -> None:
+        """Called after the step's output was sent."""
+        ...
+
+
+class RealTimePacer:
+    """Sim time from a clock that runs by itself (WallClock with its speedup)."""
+
+    def __init__(self, clock: Clock, dt_s: float, speedup: float = 1.0, max_io_wait_s: float = 0.02) -> None:
+        self.clock = clock
+        self.dt_s = dt_s
+        self.speedup = speedup
+        self.max_io_wait_s = max_io_wait_s
+        self._next_t = clock.now()
+
+    def wait(self, io_wait: Callable[[float], None]) -> float:
+        now = self.clock.now()
+        wait_s = max(0.0, (self._next_t - now) / self.speedup)
+        io_wait(min(wait_s, self.max_io_wait_s))
+        now = self.clock.now()
+        if now >= self._next_t:
+            self._next_t = now + self.dt_s
+        return now
+
+    def done(self) -> None:
+        pass
+
+
+class TickPacer:
+    """Sim time from a lockstep tick source (`wait_tick(timeout_s) -> t`, `ack()`)."""
+
+    def __init__(self, ticks: Any, timeout_s: Optional[float] = None) -> None:
+        self.ticks = ticks
+        self.timeout_s = timeout_s
+
+    def wait(self, io_wait: Callable[[float], None]) -> float:
+        t = self.ticks.wait_tick(self.timeout_s)
+        io_wait(0.0)
+        return t
+
+    def done(self) -> None:
+        self.ticks.ack()
+
+
+class Runner:
+    """Owns the links of one FlightController and runs its loop until `stop()` returns True."""
+
+    def __init__(self, fc: FlightController, links: Iterable[UdpLink], pacer: Pacer,
+                 *, on_step: Optional[Callable[[FlightController], None]] = None) -> None:
+        self.fc = fc
+        self.links = {ln.name: ln for ln in links}
+        missing = set(fc.links) - set(self.links)
+        if missing:
+            raise ValueError(f"flight controller links {sorted(missing)} have no socket")
+        self.pacer = pacer
+        self.on_step = on_step
+        self._socks = list(self.links.values())
+
+    def _io(self, timeout_s: float) -> None:
+        try:
+            ready, _, _ = select.select(self._socks, [], [], timeout_s)
+        except (InterruptedError, OSError):
+            ready = []
+        for link in ready:
+            for m in link.receive():
+                try:
+                    self.fc.handle(m, link.name)
+                except Exception:  # one bad message must never take the vehicle down
+                    log.exception("error handling %s on %s", m.get_type(), link.name)
+                    self.fc.counters["handler_errors"] = self.fc.counters.get("handler_errors", 0) + 1
+
+    def flush(self) -> None:
+        for out in self.fc.drain():
+            if out.link is None:
+                for link in self._socks:
+                    link.send(out.msg)
+            else:
+                link = self.links.get(out.link)
+                if link is not None:
+                    link.send(out.msg)
+
+    def step_once(self) -> None:
+        t = self.pacer.wait(self._io)
+        self.fc.advance_to(t)
+        if self.on_step is not None:
+            self.on_step(self.fc)
+        self.flush()
+        self.pacer.done()
+
+    def run(self, stop: Callable[[], bool]) -> None:
+        while not stop():
+            self.step_once()
+
+    def close(self) -> None:
+        self.flush()
+        for link in self._socks:
+            link.close()

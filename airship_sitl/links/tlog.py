@@ -1,0 +1,40 @@
+"""Standard .tlog recording: each record = 8-byte big-endian microseconds since the Unix epoch
+(wall time) followed by the raw MAVLink frame (pymavlink, MAVProxy, QGC format)."""
+
+from __future__ import annotations
+
+import struct
+import time
+from pathlib import Path
+from typing import BinaryIO, Optional
+
+_TS = struct.Struct(">Q")
+
+
+class TlogWriter:
+    """Appends frames to a .tlog file; flushed at most every `flush_s` seconds and on close."""
+
+    def __init__(self, path: str | Path, flush_s: float = 1.0) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._f: Optional[BinaryIO] = open(self.path, "ab")
+        self._flush_s = flush_s
+        self._last_flush = time.monotonic()
+        self.frames = 0
+
+    def write(self, frame: bytes, t_unix_s: Optional[float] = None) -> None:
+        if self._f is None:
+            return
+        t = time.time() if t_unix_s is None else t_unix_s
+        self._f.write(_TS.pack(int(t * 1e6) & ~3) + frame)  # low 2 bits: link number 0
+        self.frames += 1
+        now = time.monotonic()
+        if now - self._last_flush >= self._flush_s:
+            self._f.flush()
+            self._last_flush = now
+
+    def close(self) -> None:
+        if self._f is not None:
+            self._f.flush()
+            self._f.close()
+            self._f = None
