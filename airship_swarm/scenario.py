@@ -29,6 +29,7 @@ from pydantic import (
     model_validator,
 )
 
+from airship_sitl.environment.config import WindConfig
 from autopilot.formation import FormationError, FormationMatrix
 from ground_station.mission_files import (
     ConfigFileError,
@@ -140,46 +141,6 @@ class AirshipSpec(_Strict):
     def airship_model(self) -> Any:
         """The model file's validated configuration (airship_sitl.physics.params.AirshipModelCfg)."""
         return self._airship_model
-
-
-class MeanWindSpec(_Strict):
-    """Mean wind with a log shear law (airship_sitl.environment.shear): W20_mps is the wind at the
-    law's reference height (6.096 m for "mil"), from_deg the direction it blows FROM (clockwise
-    from north, deg), law "mil" (MIL-F-8785C in SI) or "paper_eq14" (the paper's printed form),
-    z0_category "C"/"other" or an explicit roughness length z0_m (m)."""
-
-    W20_mps: float = _finite(default=0.0, ge=0.0)
-    from_deg: float = _finite(default=0.0, ge=0.0, lt=360.0)
-    law: Literal["mil", "paper_eq14"] = "mil"
-    z0_category: Literal["C", "other"] = "C"
-    z0_m: float | None = _finite(default=None, gt=0.0, lt=0.9144)
-
-    @property
-    def from_rad(self) -> float:
-        return math.radians(self.from_deg)
-
-
-class TurbulenceSpec(_Strict):
-    """Turbulence: model "none" or "dryden" (MIL-F-8785C low altitude, frozen field). W20_mps sets
-    the intensity (sigma_w = 0.1 W20); None = the mean wind's W20_mps."""
-
-    model: Literal["none", "dryden"] = "none"
-    W20_mps: float | None = _finite(default=None, ge=0.0)
-
-
-class WindSpec(_Strict):
-    """Wind section: mean wind and turbulence (calm air when omitted). Stand-in until
-    airship_sitl.environment publishes its pydantic WindConfig; same intent and parameter names
-    as its ShearWind and DrydenWind constructors."""
-
-    mean: MeanWindSpec = MeanWindSpec()
-    turbulence: TurbulenceSpec = TurbulenceSpec()
-
-    @property
-    def is_calm(self) -> bool:
-        return self.mean.W20_mps == 0.0 and (
-            self.turbulence.model == "none" or self.turbulence.W20_mps == 0.0
-        )
 
 
 class ObstacleSpec(_Strict):
@@ -381,7 +342,7 @@ class Scenario(_Strict):
     seed: int = Field(ge=0)
     origin: Origin
     airships: list[AirshipSpec] = Field(min_length=1)
-    wind: WindSpec = WindSpec()
+    wind: WindConfig = WindConfig()
     obstacles: list[ObstacleSpec] = Field(default_factory=list)
     formations: list[FormationSpec] = Field(min_length=1)
     initial_formation: str | None = None
@@ -391,6 +352,30 @@ class Scenario(_Strict):
     bus: BusSpec | None = None
 
     _source: Path | None = PrivateAttr(default=None)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _wind_shares_seed_and_origin(cls, data: Any) -> Any:
+        """The wind's seed and origin height are the scenario's: one value each, set once."""
+        if not isinstance(data, dict):
+            return data
+        wind = data.get("wind", {})
+        if not isinstance(wind, dict):
+            return data
+        for key, where in (("seed", "seed"), ("origin_agl_m", "origin.agl_m")):
+            if key in wind:
+                raise ConfigIssues(
+                    [(("wind", key), f"set {where} instead (one value for the whole scenario)")]
+                )
+        wind = dict(wind)
+        seed = data.get("seed")
+        if isinstance(seed, int) and not isinstance(seed, bool) and seed >= 0:
+            wind["seed"] = seed
+        origin = data.get("origin")
+        agl = origin.get("agl_m", 0.0) if isinstance(origin, dict) else None
+        if isinstance(agl, (int, float)) and not isinstance(agl, bool) and agl >= 0:
+            wind["origin_agl_m"] = float(agl)
+        return {**data, "wind": wind}
 
     @model_validator(mode="after")
     def _cross_checks(self) -> Scenario:

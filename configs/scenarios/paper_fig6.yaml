@@ -39,8 +39,8 @@ airships:
     start: {north_m: -57.0, east_m: 18.0, h_up_m: 40.0, yaw_deg: 0.0}
 
 wind:                         # [E] calm: Fig. 6 is about the formation structure
-  mean: {W20_mps: 0.0}
-  turbulence: {model: none}
+  W20_mps: 0.0
+  turbulence: none
 
 obstacles: []
 

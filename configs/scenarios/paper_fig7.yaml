@@ -32,8 +32,8 @@ airships:                     # [P] Fig. 7: three airships. [M] the outdoor AS80
     start: {north_m: -5.0, east_m: -30.0, h_up_m: 40.0, yaw_deg: 0.0}
 
 wind:                         # [P] Sec. 4: only the Fig. 8 run is said to fly with perturbations; calm here
-  mean: {W20_mps: 0.0}
-  turbulence: {model: none}
+  W20_mps: 0.0
+  turbulence: none
 
 obstacles: []                 # [P] Fig. 7 shows no obstacles
 

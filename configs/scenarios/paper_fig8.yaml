@@ -32,17 +32,19 @@ airships:                     # [P] Fig. 1 / Fig. 8: three airships. [M] outdoor
     start: {north_m: -45.0, east_m: 40.0, h_up_m: 30.0, yaw_deg: 0.0}
 
 wind:                         # [P] Sec. 2.3: a log-shear mean wind (eq. 14) plus stochastic turbulence
-  mean:
-    W20_mps: 1.0              # [E] light breeze at 6.1 m; 1.33 m/s at the 30 m formation altitude.
+                              # (airship_sitl.environment.WindConfig; seed and origin height come from
+                              # the scenario's seed and origin.agl_m)
+  W20_mps: 1.0                # [E] light breeze at 6.1 m; 1.33 m/s at the 30 m formation altitude.
                               #     Chosen so a crosswind leaves the followers airspeed in hand
                               #     (4 m/s ground speed needs <= 4.3 m/s airspeed; saturation ~5.3 m/s [M])
-    from_deg: 270.0           # [E] from the west: a crosswind on the northbound track
-    law: mil                  # [E] the SI-consistent MIL-F-8785C form; notes/airship_model.md 3.1 shows
+  from_deg: 270.0             # [E] from the west: a crosswind on the northbound track
+  law: mil                    # [E] the SI-consistent MIL-F-8785C form; notes/airship_model.md 3.1 shows
                               #     the printed eq. 14 mixes feet and metres ("paper_eq14" reproduces it)
-    z0_category: C            # [P] Sec. 2.3: Category C (terminal flight) chosen for a slow airship
-  turbulence:
-    model: dryden             # [E] MIL-F-8785C Dryden for the paper's "stochastic white noise" perturbation
-    W20_mps: 1.0              # [E] intensity from the same 1 m/s: sigma_w = 0.1 m/s
+  z0_category: C              # [P] Sec. 2.3: Category C (terminal flight) chosen for a slow airship
+  turbulence: dryden          # [E] MIL-F-8785C Dryden (a physical wind in the airspeed) for the paper's
+                              #     "stochastic white noise"; turbulence "paper" gives the paper's
+                              #     body force capped at 1/4 of the thrusters' reach instead
+  turbulence_W20_mps: 1.0     # [E] intensity from the same 1 m/s: sigma_w = 0.1 m/s
 
 obstacles:                    # [P] Fig. 8: one obstacle between the formation and the target
   - name: tower

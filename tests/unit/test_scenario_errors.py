@@ -281,6 +281,16 @@ def test_bus_endpoints(tmp_path: Path, models: Path) -> None:
     _rejects(bad, models, "bus.router_connect", "not a Zenoh endpoint")
 
 
+def test_wind_is_the_environments_windconfig(tmp_path: Path, models: Path) -> None:
+    p = _mutated(tmp_path, lambda d: d.update(wind={"W20_mps": 3, "turbulence": "dryden"}))
+    s = load_scenario(p, airships_dir=models)
+    assert (s.wind.W20_mps, s.wind.turbulence, s.wind.seed) == (3.0, "dryden", 1)
+    bad = _mutated(tmp_path, lambda d: d.update(wind={"W20_mps": 3, "turbulence": "gusty"}))
+    _rejects(bad, models, "wind.turbulence", "'none', 'dryden' or 'paper'")
+    seeded = _mutated(tmp_path, lambda d: d.update(wind={"seed": 4}))
+    _rejects(seeded, models, "wind.seed: set seed instead")
+
+
 def test_unknown_initial_formation(tmp_path: Path, models: Path) -> None:
     p = _mutated(tmp_path, lambda d: d.update(initial_formation="line"))
     _rejects(p, models, "initial_formation", "unknown formation 'line'")

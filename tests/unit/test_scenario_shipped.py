@@ -81,8 +81,11 @@ def test_fig6_is_the_papers_five_airship_matrix(loaded: dict[str, Scenario]) -> 
 
 def test_fig8_has_obstacle_in_front_of_target_and_wind(loaded: dict[str, Scenario]) -> None:
     s = loaded["paper_fig8"]
-    assert s.wind.mean.W20_mps > 0 and s.wind.turbulence.model == "dryden"
-    assert not s.wind.is_calm
+    assert s.wind.W20_mps > 0 and s.wind.turbulence == "dryden"
+    # The wind's seed and origin height are the scenario's own.
+    assert (s.wind.seed, s.wind.origin_agl_m) == (s.seed, s.origin.agl_m)
+    for calm in ("paper_fig6", "paper_fig7"):
+        assert loaded[calm].wind.W20_mps == 0.0 and loaded[calm].wind.turbulence == "none"
     assert len(s.obstacles) == 1
     ob = s.obstacles[0]
     n, e, _ = s.final_target_ned_m()
@@ -99,7 +102,7 @@ def test_si_views(loaded: dict[str, Scenario]) -> None:
     assert s.airships[0].start.p_ned_m == (0.0, 0.0, -30.0)
     assert s.success.bearing_error_max_rad == pytest.approx(math.radians(5.0))
     assert s.success.distance_error_max_fraction == pytest.approx(0.05)
-    assert s.wind.mean.from_rad == pytest.approx(1.5 * math.pi)
+    assert s.wind.from_deg == 270.0
     assert s.simulation.physics_steps_per_formation_step == 5
     assert s.formations[0].rows[1].dgamma_d_rad == pytest.approx(math.pi / 4)
     home = s.mission_plan().home
