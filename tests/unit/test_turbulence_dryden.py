@@ -55,41 +55,55 @@ def _record_at_rest(seed: int, h: float, W20: float = 5.0, from_deg: float = 30.
     return u, v, w, dt, U, (su, sv, sw), (Lu, Lv, Lw)
 
 
-@pytest.mark.parametrize("seed, h", [(11, 44.77), (12, 60.0), (13, 150.0)])
+@pytest.mark.parametrize("seed, h", [(11, 44.77), (12, 60.0), (13, 150.0), (14, 8.0)])
 def test_airship_at_rest_in_wind_sees_dryden_variances_and_correlations(seed, h) -> None:
-    # 44.77 m is one of the field's layer heights, 60 m and 150 m lie between layers.
+    # 44.77 m is one of the field's layer heights; 8, 60 and 150 m lie between layers.
+    # Tolerances: the spread over 20 seeds x these heights with 128 modes was at most 4 % in
+    # sigma and 0.047 in a correlation (docs/environment.md, "Accuracy").
     u, v, w, dt, U, sig, L = _record_at_rest(seed, h)
-    assert u.std() == pytest.approx(sig[0], rel=0.03)
-    assert v.std() == pytest.approx(sig[1], rel=0.03)
-    assert w.std() == pytest.approx(sig[2], rel=0.03)
+    assert u.std() == pytest.approx(sig[0], rel=0.04)
+    assert v.std() == pytest.approx(sig[1], rel=0.04)
+    assert w.std() == pytest.approx(sig[2], rel=0.04)
     for x, Lc, longitudinal in ((u, L[0], True), (v, L[1], False), (w, L[2], False)):
         for frac in (0.5, 1.0):
             lag = round(frac * Lc / U / dt)
             expected = float(dryden_correlation(lag * dt * U, Lc, longitudinal))
-            assert _autocorr(x, lag) == pytest.approx(expected, abs=0.035), (frac, longitudinal)
+            assert _autocorr(x, lag) == pytest.approx(expected, abs=0.05), (frac, longitudinal)
     # u at lag L_u/V is e^-1; the lateral channels cross zero at 2 L/V.
-    assert _autocorr(u, round(L[0] / U / dt)) == pytest.approx(np.exp(-1.0), abs=0.03)
-    assert abs(_autocorr(v, round(2.0 * L[1] / U / dt))) < 0.04
+    assert _autocorr(u, round(L[0] / U / dt)) == pytest.approx(np.exp(-1.0), abs=0.05)
+    assert abs(_autocorr(v, round(2.0 * L[1] / U / dt))) < 0.05
+    assert abs(_autocorr(w, round(2.0 * L[2] / U / dt))) < 0.05
 
 
 def test_frozen_field_crossed_at_airspeed_follows_dryden_isotropy() -> None:
     # No mean wind (sigma and L given): the field is frozen. Flying east across the configured
     # north axes, the component along the path (v) is the longitudinal one and u, w are lateral.
+    # Only the along-wind wave numbers are stratified, so across the wind a correlation has a
+    # spread of about 0.5/sqrt(n_modes) (0.045 with the default 128 modes); 512 modes here, and
+    # the tolerance covers the worst of 20 seeds (docs/environment.md, "Accuracy").
     field = DrydenWind(
-        ShearWind(0.0, 0.0), 3, sigma_mps=(1.0, 0.8, 0.5), length_scale_m=(100.0, 100.0, 30.0)
+        ShearWind(0.0, 0.0),
+        3,
+        sigma_mps=(1.0, 0.8, 0.5),
+        length_scale_m=(100.0, 100.0, 30.0),
+        n_modes=512,
     )
     p = np.array([5.0, -7.0, -40.0])
     assert np.array_equal(field.wind_ned(p, 0.0), field.wind_ned(p, 1.0e4))
-    V, dt = 2.0, 1.5
-    t = np.arange(100_000) * dt  # 3000 L_u of path
+    V, dt = 2.0, 3.0
+    t = np.arange(50_000) * dt  # 3000 L_u of path
     P = np.stack([np.zeros_like(t), V * t, np.full_like(t, -40.0)], axis=1)
     g = field.wind_ned_many(P, t)
-    assert np.std(g, axis=0) == pytest.approx([1.0, 0.8, 0.5], rel=0.06)
-    lag100, lag30 = int(100 / V / dt), int(30 / V / dt)
-    assert _autocorr(g[:, 1], lag100) == pytest.approx(np.exp(-1.0), abs=0.1)  # longitudinal
-    assert _autocorr(g[:, 0], lag100) == pytest.approx(np.exp(-1.0) / 2, abs=0.1)  # lateral
-    assert _autocorr(g[:, 2], lag30) == pytest.approx(np.exp(-1.0) / 2, abs=0.1)  # lateral
-    assert _autocorr(g[:, 1], lag100) > _autocorr(g[:, 0], lag100) + 0.1
+    assert np.std(g, axis=0) == pytest.approx([1.0, 0.8, 0.5], rel=0.04)
+    lag_u, lag_w = round(100 / V / dt), round(30 / V / dt)
+    xi_u, xi_w = lag_u * V * dt, lag_w * V * dt
+    long_u = float(dryden_correlation(xi_u, 100.0, True))
+    lat_u = float(dryden_correlation(xi_u, 100.0, False))
+    lat_w = float(dryden_correlation(xi_w, 30.0, False))
+    assert _autocorr(g[:, 1], lag_u) == pytest.approx(long_u, abs=0.1)  # longitudinal
+    assert _autocorr(g[:, 0], lag_u) == pytest.approx(lat_u, abs=0.1)  # lateral
+    assert _autocorr(g[:, 2], lag_w) == pytest.approx(lat_w, abs=0.1)  # lateral
+    assert _autocorr(g[:, 1], lag_u) > _autocorr(g[:, 0], lag_u) + 0.08
 
 
 def test_field_is_advected_with_the_mean_wind() -> None:
