@@ -231,6 +231,9 @@ class SuccessCriteria(_Strict):
     ignore_errors_near_obstacles_m: optional; formation errors are not judged while an airship is
         within this distance (m) of an obstacle surface (the paper keeps formation there only "as
         close as possible").
+    ignore_errors_final_approach_m: optional; formation errors are not judged once the lead is
+        within this horizontal distance (m) of its final waypoint (it decelerates to stop there,
+        and a follower of a stopping leader has no steady slot).
     """
 
     distance_error_max_pct: float = _finite(gt=0.0, le=100.0)
@@ -241,6 +244,7 @@ class SuccessCriteria(_Strict):
     max_sim_duration_s: float = _finite(gt=0.0)
     min_obstacle_clearance_m: float | None = _finite(default=None, ge=0.0)
     ignore_errors_near_obstacles_m: float | None = _finite(default=None, ge=0.0)
+    ignore_errors_final_approach_m: float | None = _finite(default=None, ge=0.0)
 
     @property
     def distance_error_max_fraction(self) -> float:

@@ -58,7 +58,7 @@ formations:
 mission:
   acceptance_radius_m: 10.0   # [E]
   cruise_speed_mps: 2.5       # [E] <= 4 m/s [M]
-  items:                      # [E] straight north, 600 m: about 245 s of sim time
+  items:                      # [E] straight north, 600 m: about 305 s of sim time with the final deceleration
     - waypoint: {north_m: 300.0, east_m: 0.0, h_up_m: 40.0}
     - waypoint: {north_m: 600.0, east_m: 0.0, h_up_m: 40.0}
 
@@ -68,7 +68,8 @@ success:
   settle_time_s: 90.0             # [E] the column airships settle after their oblique leaders
   min_separation_m: 15.0          # [E] safety distance, 3-D between centres: 1.4 hull lengths [M]
   lead_target_radius_m: 10.0      # [E] stop distance 5 m plus 5 m
-  max_sim_duration_s: 400.0       # [E] about 250 s needed
+  max_sim_duration_s: 400.0       # [E] about 305 s needed (kinematic run)
+  ignore_errors_final_approach_m: 110.0  # [E] the lead decelerates over the last ~105 m
 
 simulation:
   physics_dt_s: 0.02

@@ -69,29 +69,33 @@ initial_formation: line       # [P] Fig. 7 A
 
 # The lead's mission [P Sec. 4: "change ... after reaching a waypoint"]. A straight northbound track
 # [E]: the paper's heading-lag in turns would hide the formation-change behaviour the figure is about.
-# 300 m legs at 2.5 m/s = 120 s per formation [E]: the followers need speed in hand to re-form
-# (u_max 4 m/s [M]) and the transient takes about a minute. Total 1200 m, about 490 s of sim time.
-# The paper switches to the oblique "at the final waypoint"; here a fourth leg follows that switch
+# Leg lengths [E] at 2.5 m/s, from a kinematic run of autopilot.controller on this file (settling
+# after a switch took 40-72 s): line 250 m (100 s), column 300 m (120 s: the slowest change, A3
+# drops back 60 m), V 250 m (100 s), oblique 400 m (160 s: settling, judged window, and the lead's
+# final deceleration over ~110 m). Total 1200 m, about 545 s of sim time.
+# The paper switches to the oblique "at the final waypoint"; here a last leg follows that switch
 # [E], because a follower of a stopped leader has no defined slot to settle into.
 mission:
   acceptance_radius_m: 10.0   # [E] about one hull length
   cruise_speed_mps: 2.5       # [E] <= 4 m/s [M]; leaves 1.5 m/s for followers to catch up
   items:
-    - waypoint: {north_m: 300.0, east_m: 0.0, h_up_m: 40.0}
+    - waypoint: {north_m: 250.0, east_m: 0.0, h_up_m: 40.0}
     - formation: column
-    - waypoint: {north_m: 600.0, east_m: 0.0, h_up_m: 40.0}
+    - waypoint: {north_m: 550.0, east_m: 0.0, h_up_m: 40.0}
     - formation: v
-    - waypoint: {north_m: 900.0, east_m: 0.0, h_up_m: 40.0}
+    - waypoint: {north_m: 800.0, east_m: 0.0, h_up_m: 40.0}
     - formation: oblique_stepped
     - waypoint: {north_m: 1200.0, east_m: 0.0, h_up_m: 40.0}
 
 success:
   distance_error_max_pct: 5.0     # [issue 5] within 5 % of l_d once settled
   bearing_error_max_deg: 5.0      # [issue 5] within 5 deg once settled
-  settle_time_s: 80.0             # [E] per formation segment of 120 s: leaves 40 s judged each
+  settle_time_s: 80.0             # [E] longest settling seen in the kinematic run (72 s) plus margin
   min_separation_m: 15.0          # [E] safety distance, 3-D between centres: 1.4 hull lengths [M]
   lead_target_radius_m: 10.0      # [E] stop distance 5 m plus 5 m
-  max_sim_duration_s: 600.0       # [E] about 490 s needed
+  max_sim_duration_s: 600.0       # [E] about 545 s needed
+  ignore_errors_final_approach_m: 110.0  # [E] the lead decelerates over the last ~105 m (t2c_tar 40 s
+                                  #     at 2.5 m/s); a follower of a stopping leader has no steady slot
 
 simulation:
   physics_dt_s: 0.02              # [E] notes/airship_model.md: 0.02-0.05 s is ample for RK4

@@ -102,7 +102,7 @@ def test_si_views(loaded: dict[str, Scenario]) -> None:
     assert s.airships[0].start.p_ned_m == (0.0, 0.0, -30.0)
     assert s.success.bearing_error_max_rad == pytest.approx(math.radians(5.0))
     assert s.success.distance_error_max_fraction == pytest.approx(0.05)
-    assert s.wind.from_deg == 270.0
+    assert s.wind.from_deg == 0.0 and s.wind.W20_mps == 0.5
     assert s.simulation.physics_steps_per_formation_step == 5
     assert s.formations[0].rows[1].dgamma_d_rad == pytest.approx(math.pi / 4)
     home = s.mission_plan().home
