@@ -102,18 +102,24 @@ class OwnState:
 class LeaderState:
     """The leader as the follower knows it: position p_ned_m (m, NED), heading psi_rad (rad),
     ground velocity v_ned_mps (m/s, NED; its horizontal norm is the leader speed v_j), altitude
-    h_up_m (m, up)."""
+    h_up_m (m, up), and optionally its yaw rate r_radps (rad/s, clockwise positive, e.g. MAVLink
+    ATTITUDE.yawspeed). With r_radps the line formation feeds the leader's turn forward (the
+    outer follower flies faster, the inner one slower); without it the paper's eq. 25 law lags
+    in turns by about asin(r l_d / (K_v v_j)) on the outside."""
 
     p_ned_m: tuple[float, float, float]
     psi_rad: float
     v_ned_mps: tuple[float, float, float]
     h_up_m: float
+    r_radps: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "p_ned_m", _vec("LeaderState.p_ned_m", self.p_ned_m))
         object.__setattr__(self, "v_ned_mps", _vec("LeaderState.v_ned_mps", self.v_ned_mps))
         for name in ("psi_rad", "h_up_m"):
             object.__setattr__(self, name, _finite(f"LeaderState.{name}", getattr(self, name)))
+        if self.r_radps is not None:
+            object.__setattr__(self, "r_radps", _finite("LeaderState.r_radps", self.r_radps))
 
     @property
     def speed_mps(self) -> float:
@@ -216,8 +222,10 @@ class FormationReferences:
 @dataclass(frozen=True)
 class ControllerParams:
     """Parameters of the attractor dynamics (note section 5; airship values are the note's
-    suggestions, tuned so the time-scale rules hold with margin 2 and dt = 0.1 s). Rates in 1/s,
-    times in s, distances in m, speeds in m/s, angles in rad.
+    suggestions, tuned so the time-scale rules hold with margin 2 and dt = 0.1 s). Speed, yaw-rate
+    and climb limits default to the AS800 model (configs/airships/as800.yaml: u_max 4 m/s, 6 deg/s,
+    1.5 m/s; scenarios cruise at 2.5 m/s). Rates in 1/s, times in s, distances in m, speeds in
+    m/s, angles in rad.
 
     dt_s: largest integration step; longer ``step`` calls are split into sub-steps.
     lambda_tar: lead target attractor strength (tau_tar = 12.5 s).
@@ -260,7 +268,7 @@ class ControllerParams:
     r_airship_m: float = 5.0
     obstacle_margin_m: float = 3.0
     noise_q_rad2ps: float = 1e-4
-    r_max_radps: float = 0.2
+    r_max_radps: float = math.radians(6.0)
     heading_leash_rad: float = math.radians(45.0)
     leader_avoid_ratio: float = 0.5
     c_v_obs: float = 2.0
@@ -271,12 +279,12 @@ class ControllerParams:
     t2c_obs_s: float = 10.0
     t2c_tar_s: float = 40.0
     t2c_form_s: float = 20.0
-    k_v: float = 1.0
+    k_v: float = 0.6
     v_min_mps: float = 0.0
-    v_max_mps: float = 8.0
-    v_cruise_mps: float = 4.0
+    v_max_mps: float = 4.0
+    v_cruise_mps: float = 2.5
     lambda_z: float = 0.1
-    h_dot_max_mps: float = 2.0
+    h_dot_max_mps: float = 1.5
     separation: float = DEFAULT_SEPARATION
     step_ratio: float = DEFAULT_STEP_RATIO
 
@@ -562,6 +570,8 @@ class FormationController:
                 v_form = sp.line_speed(v_n * c + v_e * s_, gamma, leader.psi_rad, p.k_v) - (
                     w_n * c + w_e * s_
                 )
+                if leader.r_radps is not None:
+                    v_form += sp.turn_speed_feedforward(leader.r_radps, row.l_d_m, row.dgamma_d_rad)
             else:
                 course_j = math.atan2(v_e, v_n) if leader.speed_mps > 0.0 else leader.psi_rad
                 v_form = sp.follower_speed(

@@ -133,6 +133,15 @@ def line_speed(v_j_mps: float, gamma: float, psi_j: float, k_v: float) -> float:
     return v_j_mps * (1.0 - abs(c))
 
 
+def turn_speed_feedforward(r_j_radps: float, l_d_m: float, dgamma_d: float) -> float:
+    """Speed change (m/s) a follower needs to hold its place while the leader turns at r_j
+    (rad/s, clockwise positive), not in the paper: -r_j * l_d * sin(dgamma_d). The place lies
+    l_d sin(dgamma_d) to the leader's right; in a rigid turn a point there moves forward at
+    v_j - r_j y_right (inside of the turn slower, outside faster). Added to line_speed, whose
+    heuristic otherwise holds the outer follower back by about asin(r_j l_d / (K_v v_j))."""
+    return -r_j_radps * l_d_m * math.sin(dgamma_d)
+
+
 def line_speed_eq25(v_j_mps: float, gamma: float, psi_j: float, k_v: float) -> float:
     """Eq. 25 as printed, with the activation truth table reconstructed (note 3.5, [R]; the table of
     ref. [13] was not available), m/s:

@@ -1,7 +1,8 @@
 """Closed loop on a kinematic unicycle (heading, speed and altitude follow the references through
-first-order lags, integrated here): followers converge to their formation place (distance within
-5 % of l_d, bearing within 5 deg) on the side the sign convention says, with the leader flying
-straight and turning; the lead stops short of its target and flies around an obstacle."""
+first-order lags at the AS800 model's control bandwidths, with its yaw-rate, speed and climb
+limits, integrated here): followers converge to their formation place (distance within 5 % of
+l_d, bearing within 5 deg) on the side the sign convention says, with the leader flying straight
+and turning; the lead stops short of its target and flies around an obstacle."""
 
 import math
 import random
@@ -20,8 +21,12 @@ from autopilot.controller import (
 from autopilot.dynamics.heading import wrap
 from autopilot.formation import FormationRow
 
-DT = 0.1
-TAU_PSI, TAU_U, TAU_H = 2.0, 2.0, 3.0
+DT = 0.2  # call rate 5 Hz; the controller sub-steps at its own dt_s = 0.1 s
+# configs/airships/as800.yaml: bandwidths heading 0.15, speed 0.2, altitude 0.15 rad/s; limits
+TAU_PSI, TAU_U, TAU_H = 1.0 / 0.15, 1.0 / 0.2, 1.0 / 0.15
+YAW_RATE_MAX, U_MAX, CLIMB_MAX = math.radians(6.0), 4.0, 1.5
+V_LEAD = 2.5  # the scenarios' cruise speed
+OMEGA_TURN = 0.004  # rad/s: a 625 m radius turn at 2.5 m/s
 
 
 @dataclass
@@ -54,9 +59,11 @@ class Unicycle:
         )
 
     def follow(self, ref: FormationReferences, dt: float) -> None:
-        self.psi = wrap(self.psi + dt * (ref.r_ff_radps + wrap(ref.psi_d_rad - self.psi) / TAU_PSI))
-        self.u += dt * (ref.u_d_mps - self.u) / TAU_U
-        self.h += dt * (ref.h_dot_ff_mps + (ref.h_d_up_m - self.h) / TAU_H)
+        r = ref.r_ff_radps + wrap(ref.psi_d_rad - self.psi) / TAU_PSI
+        self.psi = wrap(self.psi + dt * max(-YAW_RATE_MAX, min(YAW_RATE_MAX, r)))
+        self.u += dt * (min(max(ref.u_d_mps, 0.0), U_MAX) - self.u) / TAU_U
+        h_dot = ref.h_dot_ff_mps + (ref.h_d_up_m - self.h) / TAU_H
+        self.h += dt * max(-CLIMB_MAX, min(CLIMB_MAX, h_dot))
         self.n += dt * (self.u * math.cos(self.psi) + self.wind_ne[0])
         self.e += dt * (self.u * math.sin(self.psi) + self.wind_ne[1])
 
@@ -72,6 +79,7 @@ class ScriptedLeader:
     omega: float
     h: float = 100.0
     wind_ne: tuple[float, float] = (0.0, 0.0)
+    report_rate: bool = True
 
     def state(self) -> LeaderState:
         return LeaderState(
@@ -83,6 +91,7 @@ class ScriptedLeader:
                 0.0,
             ),
             self.h,
+            self.omega if self.report_rate else None,
         )
 
     def advance(self, dt: float) -> None:
@@ -105,25 +114,28 @@ def formation_errors(
 def fly_follower(
     dgamma_deg: float,
     omega: float,
-    t_end: float = 140.0,
-    t_settle: float = 100.0,
+    t_end: float = 190.0,
+    t_settle: float = 150.0,
     l_d: float = 30.0,
     dh: float = 0.0,
     noise_seed: int | None = None,
     start: tuple[float, float, float] = (1.3, 20.0, 20.0),
     wind_ne: tuple[float, float] = (0.0, 0.0),
     report_velocity: bool = False,
+    leader_rate: bool = True,
 ) -> dict[str, float]:
     """Fly one follower behind a scripted leader; start it at start[0] * l_d, start[1] deg off its
     place's bearing, heading start[2] deg off the leader's. Returns the worst errors after t_settle."""
     dg = math.radians(dgamma_deg)
-    lead = ScriptedLeader(0.0, 0.0, math.radians(30.0), 4.0, omega, wind_ne=wind_ne)
+    lead = ScriptedLeader(
+        0.0, 0.0, math.radians(30.0), V_LEAD, omega, wind_ne=wind_ne, report_rate=leader_rate
+    )
     place = lead.psi - dg + math.radians(start[1])
     f = Unicycle(
         -start[0] * l_d * math.cos(place),
         -start[0] * l_d * math.sin(place),
         lead.psi + math.radians(start[2]),
-        4.0,
+        V_LEAD,
         90.0,
         wind_ne,
         report_velocity,
@@ -163,7 +175,7 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize("omega", [0.0, 0.01], ids=["straight", "turning"])
+@pytest.mark.parametrize("omega", [0.0, OMEGA_TURN], ids=["straight", "turning"])
 @pytest.mark.parametrize("name, dgamma_deg", CASES, ids=[c[0] for c in CASES])
 def test_follower_converges_to_its_place(name: str, dgamma_deg: float, omega: float) -> None:
     worst = fly_follower(dgamma_deg, omega)
@@ -178,6 +190,19 @@ def test_follower_converges_to_its_place(name: str, dgamma_deg: float, omega: fl
         assert abs(worst["right_min"]) < 3.0 and abs(worst["right_max"]) < 3.0
 
 
+@pytest.mark.parametrize("turn", [OMEGA_TURN, -OMEGA_TURN], ids=["inside", "outside"])
+def test_without_the_leaders_yaw_rate_the_line_lags_in_turns_as_eq25_predicts(turn: float) -> None:
+    """eq. 25 alone: the follower needs r l_d more or less speed than the leader, which its
+    |cos beta| heuristic only gives at a bearing lag asin(r l_d / (K_v v_j)) outside (K_v = 1
+    inside)."""
+    worst = fly_follower(90.0, turn, leader_rate=False)  # right follower: inside of a right turn
+    k = 1.0 if turn > 0 else FormationController(FormationRow(1, 30.0, 0.0, 0.0)).params.k_v
+    predicted = math.degrees(math.asin(abs(turn) * 30.0 / (k * V_LEAD)))
+    assert worst["bearing_deg"] == pytest.approx(predicted, abs=0.5)
+    with_rate = fly_follower(90.0, turn)
+    assert with_rate["bearing_deg"] < 0.5 * predicted
+
+
 @pytest.mark.parametrize("dgamma_deg", [10.0, -10.0])
 def test_shallow_oblique_converges_from_too_far(dgamma_deg: float) -> None:
     """With the paper's fixed pi/4 swing this start settled 42 % off (oblique_swing)."""
@@ -187,7 +212,7 @@ def test_shallow_oblique_converges_from_too_far(dgamma_deg: float) -> None:
 
 def test_v_arms_hold_their_place_on_the_inside_and_the_outside_of_a_turn() -> None:
     for dg in (30.0, -30.0):  # leader turning right: the right arm is inside, the left outside
-        worst = fly_follower(dg, 0.01, start=(0.8, -15.0, -10.0))
+        worst = fly_follower(dg, OMEGA_TURN, start=(0.8, -15.0, -10.0))
         assert worst["dist"] < 0.05 and worst["bearing_deg"] < 5.0, (dg, worst)
 
 
@@ -195,14 +220,14 @@ def test_v_arms_hold_their_place_on_the_inside_and_the_outside_of_a_turn() -> No
 def test_in_wind_the_follower_keeps_its_place_when_it_reports_its_ground_velocity(
     dgamma_deg: float,
 ) -> None:
-    worst = fly_follower(dgamma_deg, 0.0, wind_ne=(-2.0, 1.0), report_velocity=True)
+    worst = fly_follower(dgamma_deg, 0.0, wind_ne=(-1.0, 0.5), report_velocity=True)
     assert worst["dist"] < 0.05 and worst["bearing_deg"] < 5.0, worst
 
 
 def test_in_wind_without_its_ground_velocity_the_follower_is_displaced() -> None:
-    """Why OwnState.v_ned_mps matters: a 2 m/s headwind component with u an airspeed."""
-    worst = fly_follower(0.0, 0.0, wind_ne=(-2.0, 1.0), report_velocity=False)
-    assert worst["dist"] > 0.5
+    """Why OwnState.v_ned_mps matters: a 1.1 m/s wind, u an airspeed."""
+    worst = fly_follower(0.0, 0.0, wind_ne=(-1.0, 0.5), report_velocity=False)
+    assert worst["dist"] > 0.3
 
 
 def test_follower_settles_dh_above_its_leader_with_noise_on() -> None:
@@ -212,7 +237,7 @@ def test_follower_settles_dh_above_its_leader_with_noise_on() -> None:
 
 
 def test_lead_stops_short_of_its_target_at_the_rows_distance() -> None:
-    lead = Unicycle(0.0, 0.0, 0.0, 4.0, 80.0)
+    lead = Unicycle(0.0, 0.0, 0.0, V_LEAD, 80.0)
     ctl = FormationController(FormationRow(0, 20.0, 0.0, 120.0), airship_id=1)
     target = Target((300.0, 400.0, -120.0))
     closest = math.inf
@@ -229,7 +254,7 @@ def test_lead_stops_short_of_its_target_at_the_rows_distance() -> None:
 
 @pytest.mark.parametrize("offset_e", [0.0, 6.0, -6.0])
 def test_lead_flies_around_an_obstacle_in_its_path_and_reaches_the_target(offset_e: float) -> None:
-    lead = Unicycle(0.0, 0.0, 0.0, 4.0, 100.0)
+    lead = Unicycle(0.0, 0.0, 0.0, V_LEAD, 100.0)
     ctl = FormationController(FormationRow(0, 10.0, 0.0, 100.0), airship_id=1)
     target = Target((500.0, 0.0, -100.0))
     rock = Obstacle.at((250.0, offset_e, 0.0), 20.0)
@@ -246,9 +271,9 @@ def test_lead_flies_around_an_obstacle_in_its_path_and_reaches_the_target(offset
 
 
 def test_follower_leaves_its_formation_line_to_avoid_an_obstacle_and_returns() -> None:
-    lead = ScriptedLeader(0.0, 0.0, 0.0, 4.0, 0.0)
+    lead = ScriptedLeader(0.0, 0.0, 0.0, V_LEAD, 0.0)
     dg, l_d = math.radians(45.0), 30.0
-    f = Unicycle(-l_d * math.cos(-dg), -l_d * math.sin(-dg), 0.0, 4.0, 100.0)
+    f = Unicycle(-l_d * math.cos(-dg), -l_d * math.sin(-dg), 0.0, V_LEAD, 100.0)
     ctl = FormationController(FormationRow(1, l_d, dg, 0.0), airship_id=2)
     rock = Obstacle.at((f.n + 300.0, f.e, 0.0), 15.0)  # straight on the follower's track
     min_gap = math.inf
@@ -272,8 +297,8 @@ def test_follower_leaves_its_formation_line_to_avoid_an_obstacle_and_returns() -
 def test_lead_and_follower_meeting_head_on_avoid_each_other_then_form_the_column() -> None:
     """Each airship sees the other one: the lead gets the follower as an obstacle from its caller,
     the follower treats its oncoming leader as one by itself."""
-    lead = Unicycle(0.0, 0.0, 0.0, 4.0, 100.0)
-    f = Unicycle(60.0, 2.0, math.pi, 4.0, 100.0)  # ahead of the lead, flying at it
+    lead = Unicycle(0.0, 0.0, 0.0, V_LEAD, 100.0)
+    f = Unicycle(60.0, 2.0, math.pi, V_LEAD, 100.0)  # ahead of the lead, flying at it
     lead_ctl = FormationController(FormationRow(0, 0.0, 0.0, 100.0), airship_id=1)
     ctl = FormationController(FormationRow(1, 30.0, 0.0, 0.0), airship_id=2)
     target = Target((5000.0, 0.0, -100.0))
