@@ -115,3 +115,26 @@ def test_example_mission_files_match_fig7(loaded: dict[str, Scenario], suffix: s
     """configs/missions/ holds the Fig. 7 mission in the three formats; they are what the
     scenario uploads (regenerate with scripts in docs/scenarios.md if the scenario changes)."""
     assert read_mission(MISSIONS / f"paper_fig7{suffix}") == loaded["paper_fig7"].mission_plan()
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=lambda p: p.stem)
+def test_every_formation_segment_leaves_a_judged_window(path: Path) -> None:
+    """At cruise speed, each formation segment lasts longer than the settle allowance plus the
+    part of it inside the final-approach exclusion, so every formation is judged at all."""
+    s = load_scenario(path)
+    plan = s.mission_plan()
+    speed = min(it.param2 for it in plan.items if it.command == 178)
+    pts: list[tuple[float, float]] = [(0.0, 0.0)]
+    cuts = [0.0]  # along-track distance (m) where each formation segment starts
+    along = 0.0
+    for it in plan.items:
+        if it.command == 16:
+            p = it.local_neu(s.origin.geo)[:2]
+            along += math.dist(pts[-1], p)
+            pts.append(p)
+        elif it.command == MAV_CMD_FORMATION_SWITCH:
+            cuts.append(along)
+    end = along - (s.success.ignore_errors_final_approach_m or 0.0)
+    for start, stop in zip(cuts, cuts[1:] + [along]):
+        judged_s = (min(stop, end) - start) / speed - s.success.settle_time_s
+        assert judged_s >= 20.0, (path.stem, start, judged_s)
