@@ -29,9 +29,12 @@ from pydantic import (
     model_validator,
 )
 
+from airship_common.config import ConfigError, load_yaml_model
 from airship_sitl.environment.config import WindConfig
+from airship_sitl.physics.params import AirshipModelCfg
 from autopilot.formation import FormationError, FormationMatrix
 from ground_station.mission_files import (
+    MAV_CMD_NAV_WAYPOINT,
     ConfigFileError,
     ConfigIssues,
     GeoPoint,
@@ -107,7 +110,7 @@ class AirshipSpec(_Strict):
     model: Path
     start: StartPose
 
-    _airship_model: Any = PrivateAttr(default=None)
+    _airship_model: AirshipModelCfg | None = PrivateAttr(default=None)
 
     @field_validator("model")
     @classmethod
@@ -124,9 +127,6 @@ class AirshipSpec(_Strict):
         if self.model not in cache:
             # The schema only (not the derived matrices): a broken model file is reported when
             # the scenario is checked, not when the airship process starts.
-            from airship_common.config import ConfigError, load_yaml_model
-            from airship_sitl.physics.params import AirshipModelCfg
-
             try:
                 cache[self.model] = load_yaml_model(self.model, AirshipModelCfg)
             except ConfigError as exc:
@@ -138,8 +138,9 @@ class AirshipSpec(_Strict):
         return self
 
     @property
-    def airship_model(self) -> Any:
+    def airship_model(self) -> AirshipModelCfg:
         """The model file's validated configuration (airship_sitl.physics.params.AirshipModelCfg)."""
+        assert self._airship_model is not None
         return self._airship_model
 
 
@@ -458,7 +459,7 @@ class Scenario(_Strict):
                         )
                     )
         lead = next((a for a in self.airships if a.id == self.formations[0].lead_id), None)
-        if lead is not None and lead.airship_model is not None:
+        if lead is not None:
             u_max = lead.airship_model.control.limits.u_max_mps
             speeds: list[tuple[Loc, float]] = []
             if self.mission.cruise_speed_mps is not None:
@@ -556,7 +557,7 @@ class Scenario(_Strict):
 
     def final_target_ned_m(self) -> tuple[float, float, float]:
         """(north, east, down) of the mission's last waypoint, m."""
-        last = [it for it in self.mission_plan().items if it.command == 16][-1]
+        last = [it for it in self.mission_plan().items if it.command == MAV_CMD_NAV_WAYPOINT][-1]
         n, e, u = last.local_neu(self.origin.geo)
         return (n, e, -u)
 
