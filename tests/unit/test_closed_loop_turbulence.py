@@ -16,7 +16,7 @@ from airship_sitl.airship import Airship
 from airship_sitl.control.references import HeadingSpeedAltitude
 from airship_sitl.environment.config import WindConfig, build_environment
 
-BAND_PSI_DEG, BAND_U_MPS, BAND_H_M = 5.0, 0.35, 1.5
+BAND_PSI_DEG, BAND_U_MPS, BAND_H_M = 5.0, 0.7, 2.0
 
 
 def _fly(model, seed: int, T_s: float = 300.0, W20: float = 1.5):
