@@ -171,7 +171,7 @@ class FlightController:
         # telemetry frame cache
         self._geo_cache: tuple[float, GeoPoint] | None = None
         self._last_step_t = self.airship.state.t_s
-        self._announce_mode_change = False
+        self._last_landed_state = -1
 
     # ------------------------------------------------------------------ public API
     def handle(self, m: Any, link: str) -> None:
@@ -249,6 +249,10 @@ class FlightController:
         if now >= self._next_hb:
             self._send_heartbeat()
         frame = None
+        ls = self.landed_state()
+        if ls != self._last_landed_state:
+            self._last_landed_state = ls
+            self.outbox.send(None, mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_UNDEFINED, ls))
         for link in self.links:
             due = self.scheduler.due(link, now)
             if not due:
@@ -403,11 +407,12 @@ class FlightController:
             rtl_alt_m=self.params["RTL_RETURN_ALT"],
             landed=lambda: self.landed,
             goto=self._goto,
+            min_acc_rad_m=1.25 * self.cfg.accept_radius_m,
             ground_speed_mps=lambda: self.airship.state.ground_speed_mps,
         )
 
     def _goto(self, target: tuple[float, float, float], speed: float, yaw: Optional[float],
-              stop: bool = True) -> Reference:
+              stop: bool = True, arrive_m: Optional[float] = None) -> Reference:
         """Guidance to `target` (p_ned m) at `speed` (m/s): within NAV_ACC_RAD station keeping by
         the low-level position controller; outside, a heading/speed leg along the bearing, the
         speed reduced by cos^2 of the heading error (the hull turns before it accelerates) and,
@@ -416,7 +421,7 @@ class FlightController:
         s = self.airship.state
         dn, de = target[0] - float(s.p_ned_m[0]), target[1] - float(s.p_ned_m[1])
         dist = math.hypot(dn, de)
-        acc = self.params["NAV_ACC_RAD"]
+        acc = self.params["NAV_ACC_RAD"] if arrive_m is None else arrive_m
         if dist <= acc:
             return PositionTarget(target, yaw, speed)
         bearing = math.atan2(de, dn)

@@ -12,8 +12,9 @@ Sequencer (`MissionSequencer`): flies the committed mission one item at a time a
 progress as events the core turns into MISSION_CURRENT / MISSION_ITEM_REACHED / STATUSTEXT.
 Supported items and what they do (nav items whose x = y = 0 mean "the current position"):
 
-- NAV_WAYPOINT (16): fly to the point (PositionTarget limited to the mission speed); reached
-  within p2 m (0/NaN: NAV_ACC_RAD) horizontally and NAV_ALT_RAD vertically, then hold p1 s.
+- NAV_WAYPOINT (16): fly to the point at the mission speed; reached within p2 m (0/NaN:
+  NAV_ACC_RAD; never less than 1.25 x the model's station-keeping radius, which is as close as
+  the vehicle can reliably get) horizontally and NAV_ALT_RAD vertically, then hold p1 s.
 - NAV_LOITER_UNLIM (17): fly there and hold forever (the mission stays ACTIVE on it).
 - NAV_LOITER_TURNS (18): an airship does not circle tightly: it holds station for the time
   the p1 turns of radius p3 (0: NAV_ACC_RAD) would take at the mission speed.
@@ -391,9 +392,11 @@ class SequencerContext:
     rtl_alt_m: float
     landed: Callable[[], bool]
     ground_speed_mps: Callable[[], float] = lambda: 0.0
-    goto: Callable[[tuple[float, float, float], float, Optional[float], bool], Reference] = (
-        lambda tgt, speed, yaw, stop: PositionTarget(tgt, yaw, speed))
-    """goto(target p_ned, speed, yaw, stop there?) -> reference that flies there (core: heading/speed legs,
+    min_acc_rad_m: float = 0.0
+    """acceptance radii below this (what the vehicle can station-keep to) are raised to it"""
+    goto: Callable[[tuple[float, float, float], float, Optional[float], bool, float], Reference] = (
+        lambda tgt, speed, yaw, stop, acc: PositionTarget(tgt, yaw, speed))
+    """goto(target p_ned, speed, yaw, stop there?, arrival radius) -> reference that flies there (core: heading/speed legs,
     station keeping near the target)."""
 
 
@@ -513,12 +516,13 @@ class MissionSequencer:
         dh = math.hypot(tgt[0] - p[0], tgt[1] - p[1])
         dv = abs(tgt[2] - p[2])
         acc = it.param2 if (cmd == mav.MAV_CMD_NAV_WAYPOINT and it.param2 == it.param2 and it.param2 > 0) else ctx.acc_rad_m
+        acc = max(acc, ctx.min_acc_rad_m)
         if cmd == mav.MAV_CMD_NAV_LAND:
             if self._phase == 0:
                 if dh <= ctx.acc_rad_m and ctx.ground_speed_mps() < 1.0:
                     self._phase = 1
                     self._target = (tgt[0], tgt[1], ctx.home_ned[2])
-                return ctx.goto(self._target, speed, None, True)
+                return ctx.goto(self._target, speed, None, True, ctx.acc_rad_m)
             if ctx.landed():
                 self.events.append(Event("landed", self.current))
                 self._advance(t_s)
@@ -546,7 +550,7 @@ class MissionSequencer:
             if t_s - self._arrived_t >= hold:
                 self._advance(t_s)
             return PositionTarget(tgt, yaw, speed)
-        return ctx.goto(tgt, speed, yaw, self._must_stop(it))
+        return ctx.goto(tgt, speed, yaw, self._must_stop(it), acc)
 
     def _must_stop(self, it: MissionItem) -> bool:
         """True unless `it` is a fly-through waypoint followed by another positional item."""
