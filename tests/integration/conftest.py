@@ -95,15 +95,19 @@ class Sitl:
 
 
 def start_sitl(sysid: int = 1, *extra: str, speedup: float = 20.0, ports: Optional[list[int]] = None,
-               gcs_port: Optional[int] = None, model: Path = AS800, timeout_s: float = 30.0) -> Sitl:
-    """Start airship-sitl and wait for its "ready" line."""
-    p = ports or alloc_ports()
+               gcs_port: Optional[int] = None, model: Path = AS800, timeout_s: float = 30.0,
+               scheme: bool = False) -> Sitl:
+    """Start airship-sitl and wait for its "ready" line. scheme=True: no port overrides, the
+    production scheme (with whatever --port-offset is in `extra`) decides."""
+    p = ports or ([0] * _BLOCK if scheme else alloc_ports())
     gcs = gcs_port if gcs_port is not None else p[0]
     args = [str(SITL_EXE), "--id", str(sysid), "--model", str(model),
-            "--home", f"{HOME[0]},{HOME[1]},{HOME[2]},0", "--speedup", str(speedup),
-            "--gcs-port", str(gcs), "--gcs-local-port", str(p[1]),
-            "--api-port", str(p[2]), "--api-local-port", str(p[3]),
-            "--companion-port", str(p[4]), "--companion-local-port", str(p[5]), *extra]
+            "--home", f"{HOME[0]},{HOME[1]},{HOME[2]},0", "--speedup", str(speedup)]
+    if not scheme:
+        args += ["--gcs-port", str(gcs), "--gcs-local-port", str(p[1]),
+                 "--api-port", str(p[2]), "--api-local-port", str(p[3]),
+                 "--companion-port", str(p[4]), "--companion-local-port", str(p[5])]
+    args += list(extra)
     env = dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
     s = Sitl(proc, sysid, gcs, p[1], p[2], p[3], p[4], p[5])
@@ -126,6 +130,11 @@ def start_sitl(sysid: int = 1, *extra: str, speedup: float = 20.0, ports: Option
         out.append(line)
         if line.startswith("{") and '"ready"' in line:
             s.ready = json.loads(line)
+            links = s.ready["links"]
+            s.gcs_port, s.gcs_local = links["gcs"]["remote"], links["gcs"]["local"]
+            s.api_port, s.api_local = links["api"]["remote"], links["api"]["local"]
+            s.companion_port = links["companion"]["remote"]
+            s.companion_local = links["companion"]["local"]
             return s
     s.stop()
     raise RuntimeError("airship-sitl did not become ready:\n" + "\n".join(out))
