@@ -202,7 +202,7 @@ def test_wire_telemetry_velocity_matches_position_derivative(sitl_factory) -> No
     sp = lambda: m.mav.set_position_target_local_ned_send(0, 10, 1, 1, 0x09C7, 0, 0, 0, 2.5, 1.0, 0.0, 0, 0, 0, 0, 0)
     sp()
     assert cmd(m, 176, 1, 6, 0).result == 0
-    samples = []
+    samples, att = [], []
     deadline = time.time() + 4.0
     next_sp = 0.0
     while time.time() < deadline:
@@ -212,6 +212,8 @@ def test_wire_telemetry_velocity_matches_position_derivative(sitl_factory) -> No
         x = m.recv_match(type=["LOCAL_POSITION_NED", "ATTITUDE"], blocking=True, timeout=0.1)
         if x is not None and x.get_type() == "LOCAL_POSITION_NED":
             samples.append((x.time_boot_ms / 1000.0, x.x, x.y, x.z, x.vx, x.vy, x.vz))
+        elif x is not None:
+            att.append((x.time_boot_ms / 1000.0, x.roll, x.pitch, x.yaw, x.rollspeed, x.pitchspeed, x.yawspeed))
     a = np.array(samples)
     _, idx = np.unique(a[:, 0], return_index=True)
     a = a[np.sort(idx)]
@@ -219,3 +221,12 @@ def test_wire_telemetry_velocity_matches_position_derivative(sitl_factory) -> No
     dt = a[2:, 0] - a[:-2, 0]
     dp = (a[2:, 1:4] - a[:-2, 1:4]) / dt[:, None]
     assert np.max(np.abs(dp - a[1:-1, 4:7])) < 0.1
+    from airship_sitl.fc.telemetry import euler_rates_from_body_rates
+    b = np.array(att)
+    _, idx = np.unique(b[:, 0], return_index=True)
+    b = b[np.sort(idx)]
+    rpy = np.unwrap(b[:, 1:4], axis=0)
+    rates = np.array([euler_rates_from_body_rates(r[1:4], r[4:7]) for r in b])
+    assert np.max(np.abs(rates[:, 2])) > 0.02               # it turned towards the commanded course
+    dr = (rpy[2:] - rpy[:-2]) / (b[2:, 0] - b[:-2, 0])[:, None]
+    assert np.max(np.abs(dr - rates[1:-1])) < 0.01 + 0.1 * np.max(np.abs(rates))
