@@ -14,6 +14,7 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 
 import argparse
+import contextlib
 import json
 import logging
 import math
@@ -65,7 +66,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--links", default="gcs,api,companion", help="links to open (comma-separated)")
     p.add_argument("--state-dir", default=None, help="directory for persisted parameters")
     p.add_argument("--tlog", default=None, help="directory for .tlog files of every link")
-    p.add_argument("--speedup", type=float, default=1.0, help="sim time / wall time (> 0)")
+    p.add_argument("--tlog-links", default="gcs,api,companion", help="links recorded with --tlog")
+    p.add_argument("--speedup", type=float, default=1.0, help="realtime clock: sim time / wall time (> 0)")
+    p.add_argument("--clock", choices=["realtime", "lockstep"], default="realtime",
+                   help="realtime: paced by --speedup; lockstep: ticks of the swarm's LockstepMaster on --bus")
+    p.add_argument("--bus", action="append", default=None,
+                   help="Zenoh router endpoint (repeatable): lockstep clock and the other airships' positions")
+    p.add_argument("--swarm", default="default", help="swarm id (Zenoh key prefix)")
+    p.add_argument("--env", default=None, help="environment file (WindConfig keys): wind and turbulence")
     p.add_argument("--dt", type=float, default=0.02, help="physics step, s")
     p.add_argument("--signing-key", default=None,
                    help="MAVLink 2 signing key: 64 hex digits, or @FILE holding them")
@@ -103,14 +111,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     # heavy imports after argument parsing so --help is fast
-    import numpy as np
-
     from airship_sitl.airship import Airship
-    from airship_sitl.fc.core import FcConfig, FlightController
+    from airship_sitl.fc.core import FcConfig
     from airship_sitl.fc.params import ParamFile, ParamStore, default_param_defs
-    from airship_sitl.fc.runner import RealTimePacer, Runner
-    from airship_sitl.links.tlog import TlogWriter
-    from airship_sitl.links.udp import MavlinkCodec, UdpLink
 
     if not 1 <= args.id <= 254:
         raise ValueError(f"--id {args.id} outside 1..254")
@@ -138,7 +141,13 @@ def _run(args: argparse.Namespace) -> int:
     from airship_sitl.physics.params import load_airship_model
 
     model = load_airship_model(args.model)
-    airship = Airship(model, p0_ned_m=p0, yaw0_rad=yaw0, dt_s=args.dt)
+    wind = disturbance = None
+    if args.env:
+        from airship_common.config import load_yaml_model
+        from airship_sitl.environment.config import WindConfig, build_environment
+
+        wind, disturbance = build_environment(load_yaml_model(args.env, WindConfig), args.id, model.tau_max)
+    airship = Airship(model, p0_ned_m=p0, yaw0_rad=yaw0, dt_s=args.dt, wind=wind, disturbance=disturbance)
     # The model's station-keeping radius scales the navigation defaults (not in vehicle_api yet).
     accept_radius_m = float(model.cfg.control.limits.accept_radius_m)
 
@@ -160,9 +169,48 @@ def _run(args: argparse.Namespace) -> int:
         sysid=args.id, origin=origin, home=home, personality=Personality(args.personality),
         links=tuple(link_names), uid=uid, unix_epoch0_s=time.time(), obstacles=tuple(obstacles),
         airship_radius_m=args.airship_radius or 5.0, accept_radius_m=accept_radius_m)
-    sim_clock = WallClock(args.speedup)
-    link_clock = WallClock(1.0)
+    if args.clock == "lockstep" and not args.bus:
+        raise ValueError("--clock lockstep needs --bus (the Zenoh router of the swarm)")
+    with contextlib.ExitStack() as stack:
+        bus = None
+        if args.bus:
+            from airship_common.bus import SwarmBus
+            from airship_common.zenoh_config import open_client
+
+            session = stack.enter_context(open_client(args.bus))
+            bus = SwarmBus(session, args.swarm)
+        return _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus, stack)
+
+
+def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus, stack) -> int:
+    from airship_sitl.fc.core import FlightController
+    from airship_sitl.fc.geo import LocalFrame
+    from airship_sitl.fc.runner import RealTimePacer, Runner, TickPacer
+    from airship_sitl.links.tlog import TlogWriter
+    from airship_sitl.links.udp import MavlinkCodec, UdpLink
+
+    link_clock = WallClock(1.0)  # protocol timers are judged by clients in wall time
+    if args.clock == "lockstep":
+        from airship_common.lockstep import LockstepClock, LockstepTimeout
+
+        ticks = LockstepClock(bus, f"sitl-{args.id}")
+        stack.callback(ticks.close)
+        sim_clock = ticks
+        pacer = TickPacer(ticks, timeout_s=0.25, timeout_exc=LockstepTimeout)
+    else:
+        sim_clock = WallClock(args.speedup)
+        pacer = RealTimePacer(sim_clock, airship.dt_s, args.speedup)
     fc = FlightController(airship, sim_clock, cfg, link_clock=link_clock, params=params)
+    on_step = None
+    if bus is not None:
+        try:
+            from airship_sitl.swarm_io import OtherAirships
+        except ImportError as e:
+            logging.warning("no other-airship positions for the obstacle sensor: %s", e)
+        else:
+            others = OtherAirships(bus, args.id, LocalFrame(cfg.origin))
+            stack.callback(others.close)
+            on_step = lambda f: f.set_other_airships(others.positions_ned())  # noqa: E731
 
     scheme = {
         "gcs": (ports.gcs_remote, ports.gcs_local),
@@ -179,7 +227,7 @@ def _run(args: argparse.Namespace) -> int:
             remote = remote if o_remote is None else o_remote
             local = local if o_local is None else o_local
             tlog = None
-            if args.tlog:
+            if args.tlog and ln in args.tlog_links.split(","):
                 name = f"airship-{args.id}.tlog" if ln == "gcs" else f"airship-{args.id}-{ln}.tlog"
                 tlog = TlogWriter(Path(args.tlog) / name)
             codec = MavlinkCodec(
@@ -199,7 +247,7 @@ def _run(args: argparse.Namespace) -> int:
                 link.codec.set_require_signed(value >= 1)
 
     params.add_listener(on_param)
-    runner = Runner(fc, links, RealTimePacer(sim_clock, airship.dt_s, args.speedup))
+    runner = Runner(fc, links, pacer, on_step=on_step)
     stopping = {"flag": False}
 
     def _stop(signum, _frame):
@@ -211,6 +259,12 @@ def _run(args: argparse.Namespace) -> int:
                       "links": info, "pid": os.getpid()}), flush=True)
     try:
         runner.run(lambda: stopping["flag"])
+    except Exception as e:  # lockstep master gone or stopped: leave cleanly, say why
+        from airship_common.lockstep import LockstepError
+
+        if not isinstance(e, LockstepError):
+            raise
+        logging.warning("lockstep ended: %s", e)
     finally:
         runner.close()
         counters = {ln.name: ln.codec.counters.as_dict() for ln in links}

@@ -4,7 +4,8 @@
 Pacing is pluggable (`Pacer`): `RealTimePacer` serves sockets until the next physics step is due
 and returns the clock's sim time; `TickPacer` wraps any tick source with `wait_tick(timeout_s)`
 / `ack()` (airship_common.lockstep.LockstepClock, FreeRunningClock) and follows the lockstep
-order: wait for tick -> drain sockets -> step to the tick's sim time -> send -> ack.
+order: wait for tick -> drain sockets (-> `drained()` on two-phase ticks) -> step to the tick's
+sim time -> send -> ack.
 """
 
 from __future__ import annotations
@@ -56,19 +57,37 @@ class RealTimePacer:
 
 
 class TickPacer:
-    """Sim time from a lockstep tick source (`wait_tick(timeout_s) -> t`, `ack()`)."""
+    """Sim time from a lockstep tick source (`wait_tick(timeout_s) -> t`, `ack()`, `now()`).
 
-    def __init__(self, ticks: Any, timeout_s: Optional[float] = None) -> None:
+    With `timeout_s`, a wait that times out (the source raises `timeout_exc`) serves the sockets
+    and returns the current sim time without acking, so heartbeats and replies keep flowing while
+    the swarm's master is paused."""
+
+    def __init__(self, ticks: Any, timeout_s: Optional[float] = None,
+                 timeout_exc: type[BaseException] = TimeoutError) -> None:
         self.ticks = ticks
         self.timeout_s = timeout_s
+        self.timeout_exc = timeout_exc
+        self._ticked = False
 
     def wait(self, io_wait: Callable[[float], None]) -> float:
-        t = self.ticks.wait_tick(self.timeout_s)
+        try:
+            t = self.ticks.wait_tick(self.timeout_s)
+        except self.timeout_exc:
+            self._ticked = False
+            io_wait(0.0)
+            return self.ticks.now()
+        self._ticked = True
         io_wait(0.0)
+        drained = getattr(self.ticks, "drained", None)
+        if drained is not None:  # two-phase ticks: inputs read, wait until sending is safe
+            drained(None)
         return t
 
     def done(self) -> None:
-        self.ticks.ack()
+        if self._ticked:
+            self.ticks.ack()
+            self._ticked = False
 
 
 class Runner:
