@@ -908,7 +908,8 @@ class FlightController:
         if self.cfg.obstacle_sensor:
             obstacle = self.sensor.message(s.p_ned_m, float(s.rpy_rad[2]), int(round(s.t_s * 1e6)))
         return tm.TelemetryFrame(
-            state=s, geo=self._geo(s), home=self.home, home_ned=self.home_ned, armed=self.armed,
+            state=s, geo=self._geo(s), home=self.home, home_ned=self.home_ned, origin=self.frame.origin,
+            armed=self.armed,
             landed_state=self.landed_state(),
             battery_v=4 * (3.5 + 0.7 * frac), battery_a=self._bat_a, battery_mah=self._bat_mah,
             battery_pct=int(round(100 * frac)),

@@ -24,7 +24,7 @@ value it had when attitude control began.
 
 Range checks (a setpoint failing any is refused with a STATUSTEXT and counted, the previous
 setpoint stays in force): every used field finite; |v_xy| <= u_max, |vz| <= climb_max,
-|yaw_rate| <= yaw_rate_max, u >= u_min; positions within ASH_MAX_DIST of home and altitude within
+|yaw_rate| <= yaw_rate_max (up to 5 % beyond a limit is clamped to it), u >= u_min; positions within ASH_MAX_DIST of home and altitude within
 [-100, ASH_MAX_ALT] m above home; thrust in [0, 1]; quaternion of unit norm (+-1%).
 """
 
@@ -100,19 +100,34 @@ def check_position(p: tuple[float, float, float], b: Bounds) -> None:
         raise SetpointRejected(f"altitude {h:.1f} m above home outside [-100, {b.max_alt_m:g}]")
 
 
-def _check_vel(v: tuple[float, float, float], b: Bounds, use_vz: bool = True) -> None:
+TOLERANCE = 1.05
+"""Up to 5 % beyond a vehicle limit is clamped to the limit (rounding in a client's own limit
+handling); more is refused."""
+
+
+def _clamp_vel(v: tuple[float, float, float], b: Bounds, use_vz: bool = True) -> tuple[float, float, float]:
     _finite("velocity", *v)
-    sp = math.hypot(v[0], v[1])
-    if sp > b.limits.u_max_mps + 1e-6:
-        raise SetpointRejected(f"speed {sp:.2f} m/s > u_max {b.limits.u_max_mps:.2f}")
-    if use_vz and abs(v[2]) > b.limits.climb_max_mps + 1e-6:
-        raise SetpointRejected(f"vz {v[2]:.2f} m/s beyond climb_max {b.limits.climb_max_mps:.2f}")
+    vx, vy, vz = v
+    sp = math.hypot(vx, vy)
+    u_max = b.limits.u_max_mps
+    if sp > TOLERANCE * u_max + 1e-6:
+        raise SetpointRejected(f"speed {sp:.2f} m/s > u_max {u_max:.2f}")
+    if sp > u_max:
+        vx, vy = vx * u_max / sp, vy * u_max / sp
+    c = b.limits.climb_max_mps
+    if use_vz:
+        if abs(vz) > TOLERANCE * c + 1e-6:
+            raise SetpointRejected(f"vz {vz:.2f} m/s beyond climb_max {c:.2f}")
+        vz = max(-c, min(c, vz))
+    return (vx, vy, vz)
 
 
-def _check_yaw_rate(r: float, b: Bounds) -> None:
+def _clamp_yaw_rate(r: float, b: Bounds) -> float:
     _finite("yaw_rate", r)
-    if abs(r) > b.limits.yaw_rate_max_radps + 1e-6:
-        raise SetpointRejected(f"yaw rate {r:.3f} rad/s beyond {b.limits.yaw_rate_max_radps:.3f}")
+    rm = b.limits.yaw_rate_max_radps
+    if abs(r) > TOLERANCE * rm + 1e-6:
+        raise SetpointRejected(f"yaw rate {r:.3f} rad/s beyond {rm:.3f}")
+    return max(-rm, min(rm, r))
 
 
 def _rot(yaw: float, x: float, y: float) -> tuple[float, float]:
@@ -139,7 +154,7 @@ def reference_from_target(
     if use_yaw:
         _finite("yaw", yaw)
     if use_rate:
-        _check_yaw_rate(yaw_rate, b)
+        yaw_rate = _clamp_yaw_rate(yaw_rate, b)
     pos_bits = type_mask & POS
     vel_bits = (type_mask & VEL) >> 3
     yaw_ref = yaw if use_yaw else None
@@ -149,13 +164,13 @@ def reference_from_target(
         check_position(p, b)
         return PositionTarget((p[0], p[1], p[2]), yaw_ref, None)
     if pos_bits == POS and vel_bits == 0:
-        _check_vel(v, b)
-        return VelocityTarget((v[0], v[1], v[2]), yaw_ref, rate_ref)
+        v = _clamp_vel(v, b)
+        return VelocityTarget((v[0], v[1], v[2]), yaw_ref, yaw_rate if use_rate else None)
     if pos_bits == 0b011 and vel_bits in (0b000, 0b100):  # vx, vy (+vz) and z
         assert p is not None
         _finite("z", p[2])
         use_vz = vel_bits == 0
-        _check_vel(v, b, use_vz)
+        v = _clamp_vel(v, b, use_vz)
         check_position((now.p_ned[0], now.p_ned[1], p[2]), b)
         u = math.hypot(v[0], v[1])
         if u < b.limits.u_min_mps - 1e-6:
@@ -228,8 +243,7 @@ def parse_attitude(m, now: VehicleNow, b: Bounds, hold_h_up_m: float) -> Referen
         w, x, y, z = (v / nq for v in q)
         psi = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     elif use_yaw_rate:
-        _check_yaw_rate(m.body_yaw_rate, b)
-        r_ff = m.body_yaw_rate
+        r_ff = _clamp_yaw_rate(m.body_yaw_rate, b)
         psi = now.yaw_rad + 0.5 * r_ff  # lead the heading by half a second of the commanded rate
     else:
         psi = now.yaw_rad

@@ -40,6 +40,7 @@ ID = {
     "HOME_POSITION": M.MAVLINK_MSG_ID_HOME_POSITION,
     "EXTENDED_SYS_STATE": M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
     "OBSTACLE_DISTANCE": M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE,
+    "GPS_GLOBAL_ORIGIN": M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
 }
 
 # message id -> parameter holding its default rate (Hz)
@@ -58,13 +59,15 @@ STREAM_RATE_PARAM: dict[int, str] = {
     ID["POSITION_TARGET_LOCAL_NED"]: "SR_HUD_HZ",
     ID["OBSTACLE_DISTANCE"]: "SR_OBST_HZ",
     ID["HOME_POSITION"]: "SR_HOME_HZ",
+    ID["GPS_GLOBAL_ORIGIN"]: "SR_HOME_HZ",
 }
 STREAMED: tuple[int, ...] = tuple(STREAM_RATE_PARAM)
 
 # REQUEST_DATA_STREAM group -> messages (ArduPilot's grouping, restricted to what we send)
 DATA_STREAM_GROUPS: dict[int, tuple[int, ...]] = {
     M.MAV_DATA_STREAM_EXTENDED_STATUS: (
-        ID["SYS_STATUS"], ID["GPS_RAW_INT"], ID["MISSION_CURRENT"], ID["EXTENDED_SYS_STATE"]),
+        ID["SYS_STATUS"], ID["GPS_RAW_INT"], ID["MISSION_CURRENT"], ID["EXTENDED_SYS_STATE"],
+        ID["HOME_POSITION"], ID["GPS_GLOBAL_ORIGIN"]),
     M.MAV_DATA_STREAM_POSITION: (ID["GLOBAL_POSITION_INT"], ID["LOCAL_POSITION_NED"]),
     M.MAV_DATA_STREAM_EXTRA1: (ID["ATTITUDE"], ID["ATTITUDE_QUATERNION"]),
     M.MAV_DATA_STREAM_EXTRA2: (ID["VFR_HUD"],),
@@ -127,6 +130,7 @@ class TelemetryFrame:
     geo: GeoPoint                 # position of the airship
     home: GeoPoint
     home_ned: tuple[float, float, float]
+    origin: GeoPoint
     armed: bool
     landed_state: int             # MAV_LANDED_STATE
     battery_v: float
@@ -258,6 +262,10 @@ def build(msgid: int, f: TelemetryFrame):
             f.time_boot_ms, M.MAV_FRAME_LOCAL_NED, mask, x, y, z, vx, vy, vz, 0.0, 0.0, 0.0, yaw, 0.0)
     if msgid == ID["OBSTACLE_DISTANCE"]:
         return f.obstacle
+    if msgid == ID["GPS_GLOBAL_ORIGIN"]:
+        o = f.origin
+        return M.MAVLink_gps_global_origin_message(
+            _i32(o.lat_deg * 1e7), _i32(o.lon_deg * 1e7), _i32(o.alt_m * 1000.0), f.time_usec)
     return None
 
 

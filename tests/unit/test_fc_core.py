@@ -227,6 +227,9 @@ def test_request_message_and_message_interval() -> None:
     assert av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     assert av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
     assert av.uid != 0
+    assert v.cmd(512, mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN).result == 0
+    go = v.last("GPS_GLOBAL_ORIGIN")
+    assert (go.latitude, go.longitude, go.altitude) == (474000000, 85000000, 500000)
     for name in ("HOME_POSITION", "SYS_STATUS", "GLOBAL_POSITION_INT", "BATTERY_STATUS", "SYSTEM_TIME",
                  "EXTENDED_SYS_STATE", "ATTITUDE_QUATERNION", "GPS_RAW_INT", "VFR_HUD"):
         assert v.cmd(512, getattr(mav, f"MAVLINK_MSG_ID_{name}")).result == 0

@@ -149,3 +149,16 @@ def test_attitude_target_sets_heading_and_speed() -> None:
     bad = mav.MAVLink_set_attitude_target_message(0, 1, 1, 0x07, q, 0.0, 0.0, 0.0, 1.5)
     with pytest.raises(SetpointRejected, match="thrust"):
         parse_attitude(bad, NOW, BOUNDS, 10.0)
+
+
+def test_small_excess_over_a_limit_is_clamped_larger_is_refused() -> None:
+    ref, _, _ = parse_local_ned(_sp(0x09C7, vx=4.15), NOW, BOUNDS)          # u_max 4.0, within 5 %
+    assert ref.v_ned_mps[0] == pytest.approx(4.0)
+    with pytest.raises(SetpointRejected, match="u_max"):
+        parse_local_ned(_sp(0x09C7, vx=4.5), NOW, BOUNDS)
+    formation = 0b011 | 0x1C0                                                # the formation module's mask
+    ref, _, _ = parse_local_ned(_sp(formation, z=-20.0, vx=3.0, vy=0.0, vz=-0.2, yaw=0.1, yaw_rate=0.104),
+                                NOW, BOUNDS)
+    assert isinstance(ref, HeadingSpeedAltitude)
+    assert (ref.psi_rad, ref.u_mps, ref.h_up_m) == (0.1, pytest.approx(3.0), 20.0)
+    assert ref.r_ff_radps == pytest.approx(0.1) and ref.h_dot_ff_mps == pytest.approx(0.2)
