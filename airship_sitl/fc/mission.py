@@ -190,7 +190,7 @@ def validate_item(it: MissionItem, lim: ValidationLimits) -> Optional[tuple[int,
         if d > lim.max_dist_m:
             return mav.MAV_MISSION_INVALID_PARAM5_X, (
                 f"item {it.seq}: {d:.0f} m from home > ASH_MAX_DIST {lim.max_dist_m:.0f}")
-    if it.command != mav.MAV_CMD_NAV_LAND:
+    if it.command != mav.MAV_CMD_NAV_LAND and it.mission_type == mav.MAV_MISSION_TYPE_MISSION:
         if not math.isfinite(it.z):
             return mav.MAV_MISSION_INVALID_PARAM7, f"item {it.seq}: altitude {it.z} not finite"
         h = it.z if GLOBAL_FRAMES[it.frame] else it.z - lim.home_alt_amsl_m

@@ -180,3 +180,15 @@ def test_ardupilot_sequencer_skips_home_item() -> None:
     s = MissionSequencer(first_seq=1)
     s.load([MissionItem(0, 0, 16, 0, 1, 0, 0, 0, 0, int(LAT0 * 1e7), int(LON0 * 1e7), 500.0)])
     assert s.state == mav.MISSION_STATE_NO_MISSION and not s.start()
+
+
+def test_fence_vertices_without_altitude_are_stored() -> None:
+    h = Harness()
+    h.server.handle(wire(mav.MAVLink_mission_count_message(1, 1, 1, mav.MAV_MISSION_TYPE_FENCE)), "api")
+    h.sent()
+    h.server.handle(wire(mav.MAVLink_mission_item_int_message(
+        1, 1, 0, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, 0, 1, 3, 0, 0, 0,
+        int((LAT0 + 0.001) * 1e7), int(LON0 * 1e7), 0.0, mav.MAV_MISSION_TYPE_FENCE)), "api")
+    assert h.sent("MISSION_ACK")[0].type == mav.MAV_MISSION_ACCEPTED
+    assert len(h.server.stored[mav.MAV_MISSION_TYPE_FENCE]) == 1 and h.server.mission == []
+    assert h.commits == [mav.MAV_MISSION_TYPE_FENCE]
