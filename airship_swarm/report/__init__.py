@@ -1,0 +1,210 @@
+"""The report of an ``airship-swarm run``: metrics.json and plots from the airships' .tlog files.
+
+``build_report(scenario, tlog_dir, out_dir)`` reads ``tlog_dir/airship-<id>.tlog`` for every
+airship of the scenario, computes the formation errors per follower and formation segment, the
+separation between airships, the clearance to obstacles, the lead's arrival and mission timeline,
+judges the scenario's success criteria, and writes ``out_dir/metrics.json`` and the plots
+``plan.png``, ``side.png``, ``errors.png``. Only the tlogs are trusted: nothing is taken from the
+processes' own opinion of how they flew. Definitions and the metrics.json schema: docs/report.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from airship_common.tlog import FlightLog, read_flight_log
+from airship_swarm.report.analysis import (
+    AirshipData,
+    Criterion,
+    ErrorSeries,
+    ErrorStats,
+    FollowerSegment,
+    LeadResult,
+    MissionEvent,
+    MissionTimeline,
+    ObstacleClearance,
+    Report,
+    Segment,
+    Separation,
+    analyse,
+    cylinder_clearance_m,
+    wrap_pi,
+)
+from airship_swarm.scenario import Scenario
+
+__all__ = [
+    "AirshipData",
+    "Criterion",
+    "ErrorSeries",
+    "ErrorStats",
+    "FollowerSegment",
+    "LeadResult",
+    "MissionEvent",
+    "MissionTimeline",
+    "ObstacleClearance",
+    "Report",
+    "Segment",
+    "Separation",
+    "METRICS_FILE",
+    "PLOT_FILES",
+    "SCHEMA_VERSION",
+    "analyse",
+    "build_report",
+    "cylinder_clearance_m",
+    "load_flight_logs",
+    "report_to_dict",
+    "tlog_path",
+    "write_metrics",
+    "wrap_pi",
+]
+
+SCHEMA_VERSION = 1
+"""Version of the metrics.json layout (docs/report.md); bumped on any incompatible change."""
+
+METRICS_FILE = "metrics.json"
+PLOT_FILES = {"plan": "plan.png", "side": "side.png", "errors": "errors.png"}
+
+
+def tlog_path(tlog_dir: str | Path, airship_id: int) -> Path:
+    """Where ``airship-swarm run`` leaves airship ``airship_id``'s tlog."""
+    return Path(tlog_dir) / f"airship-{airship_id}.tlog"
+
+
+def load_flight_logs(scenario: Scenario, tlog_dir: str | Path) -> dict[int, FlightLog]:
+    """Read every airship's tlog found in tlog_dir (missing files are left out)."""
+    origin = (scenario.origin.lat_deg, scenario.origin.lon_deg, scenario.origin.alt_m)
+    logs = {}
+    for aid in scenario.airship_ids:
+        p = tlog_path(tlog_dir, aid)
+        if p.is_file():
+            logs[aid] = read_flight_log(p, origin, sysid=aid)
+    return logs
+
+
+def build_report(
+    scenario: Scenario,
+    tlog_dir: str | Path,
+    out_dir: str | Path,
+    *,
+    plots: bool = True,
+    snapshot_every_s: float = 30.0,
+) -> Report:
+    """Read the tlogs in tlog_dir, analyse them against the scenario, write out_dir/metrics.json
+    and (with plots=True) out_dir/plan.png, side.png, errors.png; snapshots of the formation in
+    the plan view every snapshot_every_s seconds of sim time. Returns the Report with
+    metrics_path and plots (name -> path) filled in; ``Report.passed`` is the run's verdict."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    report = analyse(scenario, load_flight_logs(scenario, tlog_dir))
+    written: dict[str, Path] = {}
+    if plots:
+        from airship_swarm.report.plots import write_plots
+
+        written = write_plots(report, scenario, out, snapshot_every_s=snapshot_every_s)
+    report = dataclasses.replace(report, plots=written, metrics_path=out / METRICS_FILE)
+    write_metrics(report, scenario, out / METRICS_FILE)
+    return report
+
+
+# ------------------------------------------------------------------------------------------------
+# metrics.json
+# ------------------------------------------------------------------------------------------------
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {str(k): _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, Path):
+        return str(v)
+    return v
+
+
+def report_to_dict(report: Report, scenario: Scenario) -> dict[str, Any]:
+    """The metrics.json document (schema: docs/report.md). SI units; angles in deg (key suffix
+    _deg); times are sim seconds since the airships booted; non-finite numbers become null."""
+    s = scenario.success
+    obstacles = []
+    for c in report.obstacles:
+        ob = scenario.obstacles[c.index]
+        obstacles.append(
+            {
+                "index": c.index,
+                "name": c.name,
+                "north_m": ob.north_m,
+                "east_m": ob.east_m,
+                "radius_m": ob.radius_m,
+                "top_h_up_m": ob.top_h_up_m,
+                "min_clearance_m": c.min_clearance_m,
+                "min_hull_clearance_m": c.min_hull_clearance_m,
+                "t_s": c.t_s,
+                "airship_id": c.airship_id,
+                "per_airship": [{"id": i, "min_clearance_m": v} for i, v in c.per_airship],
+            }
+        )
+    segments = []
+    for seg in report.segments:
+        followers = []
+        for f in seg.followers:
+            d = dataclasses.asdict(f)
+            for k in ("t_start_s", "t_end_s"):
+                d.pop(k)
+            followers.append(d)
+        segments.append(
+            {
+                "index": seg.index,
+                "formation_index": seg.formation_index,
+                "formation": seg.formation_name,
+                "t_start_s": seg.t_start_s,
+                "t_end_s": seg.t_end_s,
+                "duration_s": seg.t_end_s - seg.t_start_s,
+                "followers": followers,
+            }
+        )
+    sep = report.separation
+    doc = {
+        "schema": "airship-swarm/metrics",
+        "schema_version": SCHEMA_VERSION,
+        "scenario": report.scenario,
+        "scenario_file": str(scenario.source) if scenario.source is not None else None,
+        "passed": report.passed,
+        "failed": list(report.failed),
+        "criteria": [dataclasses.asdict(c) for c in report.criteria],
+        "tolerances": {
+            "distance_error_max_pct": s.distance_error_max_pct,
+            "bearing_error_max_deg": s.bearing_error_max_deg,
+            "settle_time_s": s.settle_time_s,
+            "ignore_errors_near_obstacles_m": s.ignore_errors_near_obstacles_m,
+        },
+        "mission": dataclasses.asdict(report.mission),
+        "segments": segments,
+        "separation": {
+            "min_m": sep.min_m,
+            "t_s": sep.t_s,
+            "ids": list(sep.ids) if sep.ids is not None else None,
+            "limit_m": s.min_separation_m,
+            "pairs": [{"a": a, "b": b, "min_m": d, "t_s": t} for a, b, d, t in sep.pairs],
+        },
+        "obstacles": obstacles,
+        "lead": dataclasses.asdict(report.lead),
+        "airships": [dataclasses.asdict(a) for a in report.airships],
+        "warnings": list(report.warnings),
+        "plots": {k: p.name for k, p in report.plots.items()},
+    }
+    return _clean(doc)
+
+
+def write_metrics(report: Report, scenario: Scenario, path: str | Path) -> Path:
+    """Write the metrics.json document (sorted keys, 2-space indent) and return its path."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(report_to_dict(report, scenario), indent=2, sort_keys=True, allow_nan=False)
+    p.write_text(text + "\n", encoding="utf-8")
+    return p
