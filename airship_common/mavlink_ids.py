@@ -18,3 +18,12 @@ preceding waypoint is reached."""
 FC_COMPONENT_ID: int = _mavlink.MAV_COMP_ID_AUTOPILOT1
 FORMATION_MODULE_COMPONENT_ID: int = _mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
 GCS_SYSTEM_ID: int = 255
+
+COMPANION_PORT_BASE: int = 15600
+"""The SITL's companion link sends to UDP 127.0.0.1:(15600 + port offset + airship id), where the
+formation module listens (full scheme: docs/mavlink.md)."""
+
+
+def companion_port(airship_id: int, port_offset: int = 0) -> int:
+    """UDP port on which the formation module of `airship_id` receives its SITL's companion link."""
+    return COMPANION_PORT_BASE + port_offset + airship_id

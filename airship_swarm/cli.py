@@ -1,0 +1,131 @@
+"""`airship-swarm`: launch a scenario's SITL swarm, or fly it end to end and judge it.
+
+    airship-swarm run [SCENARIO] [--speedup K|max] [--out DIR] [--seed N]
+    airship-swarm launch SCENARIO [--speedup K|max] [--endpoints FILE]
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import argparse
+import json
+import logging
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Optional, Sequence
+
+from airship_common.config import ConfigError
+from airship_swarm.scenario import REPO_ROOT, ScenarioError, load_scenario
+
+DEFAULT_SCENARIO = REPO_ROOT / "configs" / "scenarios" / "paper_fig7.yaml"
+
+
+def parse_speedup(text: str) -> Optional[float]:
+    """'max' -> None (as fast as possible); otherwise a positive number."""
+    if text == "max":
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--speedup: expected a number or 'max', got {text!r}") from None
+    if not v > 0.0:
+        raise argparse.ArgumentTypeError(f"--speedup must be positive, got {v}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="airship-swarm", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="fly a scenario end to end, write the report, exit 0 iff it passes")
+    r.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO))
+    r.add_argument("--speedup", type=parse_speedup, default=None, help="K or 'max' (default max)")
+    r.add_argument("--out", default="out", help="report directory (default ./out)")
+    r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    r.add_argument("--port-offset", type=int, default=0)
+    r.add_argument("--quiet", action="store_true")
+    la = sub.add_parser("launch", help="start the swarm and keep it up until SIGINT/SIGTERM")
+    la.add_argument("scenario")
+    la.add_argument("--speedup", type=parse_speedup, default=1.0, help="K or 'max' (default 1: real time)")
+    la.add_argument("--endpoints", default=None, help="write the endpoint map (JSON) here when ready")
+    la.add_argument("--port-offset", type=int, default=0)
+    la.add_argument("--run-dir", default=None, help="logs and state (default: a temporary directory)")
+    for q in (r, la):
+        q.add_argument("--log-level", default="WARNING")
+    return p
+
+
+def _load(path: str):
+    try:
+        return load_scenario(path)
+    except (ScenarioError, ConfigError) as exc:
+        print(f"airship-swarm: {exc}", file=sys.stderr)
+        sys.exit(2)
+
+
+def cmd_run(a) -> int:
+    from airship_swarm.run import run_scenario
+
+    sc = _load(a.scenario)
+    if a.seed is not None:
+        sc = sc.model_copy(update={"seed": a.seed})
+    out = Path(a.out)
+    print(f"airship-swarm: flying {sc.name} ({len(sc.airships)} airships), "
+          f"speedup {'max' if a.speedup is None else a.speedup}, report in {out}/", flush=True)
+    result, report = run_scenario(sc, out, a.speedup, seed=a.seed, port_offset=a.port_offset, quiet=a.quiet)
+    print(f"airship-swarm: {sc.name}: sim {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall "
+          f"({result.sim_time_s / max(result.wall_time_s, 1e-9):.1f}x), mission "
+          f"{'complete' if result.completed else 'NOT complete'}")
+    for c in report.criteria:
+        measured = "-" if c.measured is None else f"{c.measured:.3g}"
+        limit = "" if c.limit is None else f" {c.comparison} {c.limit:g}"
+        print(f"  {'ok  ' if c.passed else 'FAIL'} {c.name}: {measured} {c.unit}{limit}")
+    print(f"airship-swarm: {'PASS' if result.passed else 'FAIL'} ({out / 'metrics.json'})")
+    return 0 if result.passed else 1
+
+
+def cmd_launch(a) -> int:
+    import tempfile
+
+    from airship_swarm.launcher import Swarm, SwarmOptions
+    from airship_swarm.status import StatusBoard
+
+    sc = _load(a.scenario)
+    run_dir = Path(a.run_dir) if a.run_dir else Path(tempfile.mkdtemp(prefix=f"airship-swarm-{sc.name}-"))
+    stop = {"now": False}
+
+    def _stop(*_: object) -> None:
+        stop["now"] = True
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    opts = SwarmOptions(speedup=a.speedup, run_dir=run_dir, port_offset=a.port_offset)
+    with Swarm(sc, opts) as swarm:
+        swarm.start()
+        eps = swarm.endpoints()
+        print(json.dumps(eps, indent=2), flush=True)
+        if a.endpoints:
+            swarm.write_endpoints(Path(a.endpoints))
+        board = StatusBoard(swarm)
+        try:
+            board.run(lambda: stop["now"])
+        except RuntimeError as exc:
+            print(f"airship-swarm: {exc}", file=sys.stderr)
+            return 1
+        finally:
+            board.close()
+    return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    a = build_parser().parse_args(argv)
+    logging.basicConfig(level=a.log_level.upper(), format="%(name)s %(levelname)s %(message)s")
+    return cmd_run(a) if a.cmd == "run" else cmd_launch(a)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,127 @@
+"""`airship-swarm run`: fly a scenario end to end and judge it.
+
+1. launch the swarm in lockstep (launcher.Swarm), GCS-link .tlogs into OUT/tlogs/;
+2. ground station: upload the formation set over Zenoh (every airship acknowledges), upload the
+   lead's mission over MAVLink, arm every airship, followers to OFFBOARD, the lead to MISSION;
+3. wait in sim time until the lead's mission is complete (or the scenario's max duration);
+4. stop the swarm, compute the report from the .tlogs (airship_swarm.report), exit 0 exactly
+   when the success criteria hold.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+from pymavlink.dialects.v20 import common as mav
+
+from airship_sitl.links.ports import default_ports
+from airship_swarm.launcher import Swarm, SwarmOptions
+from airship_swarm.scenario import Scenario
+from autopilot.formation_set import FormationSet
+from ground_station.formations import new_upload_id, upload_formation_set
+from ground_station.mavlink_client import GcsError, MissionItemInt, VehicleClient
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class RunResult:
+    completed: bool            # the lead finished its mission before max_sim_duration_s
+    sim_time_s: float
+    wall_time_s: float
+    passed: Optional[bool] = None
+
+
+def formation_set_of(scenario: Scenario) -> FormationSet:
+    return FormationSet.build(new_upload_id(), list(zip(scenario.formation_names, scenario.formation_matrices)),
+                              scenario.initial_formation_index)
+
+
+def mission_items_of(scenario: Scenario) -> list[MissionItemInt]:
+    return [MissionItemInt(it.frame, it.command, it.autocontinue, it.param1, it.param2, it.param3, it.param4,
+                           it.x, it.y, it.z) for it in scenario.mission_plan().items]
+
+
+def fly(swarm: Swarm, progress=None) -> RunResult:
+    """Steps 2-3 on a started swarm."""
+    sc, o = swarm.scenario, swarm.opts
+    wall0 = time.monotonic()
+    assert swarm.bus is not None
+    res = upload_formation_set(swarm.bus, formation_set_of(sc), sc.airship_ids, timeout_s=30.0)
+    if not res.ok:
+        raise GcsError(f"formation set not accepted: rejected {res.rejected}, no answer from {list(res.missing)}")
+    clients = {}
+    try:
+        for a in sc.airships:
+            url = f"udpin:127.0.0.1:{default_ports(a.id, o.port_offset).api_remote}"
+            clients[a.id] = VehicleClient(url, a.id)
+        lead = clients[sc.lead_id]
+        lead.upload_mission(mission_items_of(sc))
+        for i, c in clients.items():
+            c.arm(True)
+        for i, c in clients.items():
+            if i != sc.lead_id:
+                c.set_mode("OFFBOARD")
+        lead.set_mode("MISSION")
+        lead.start_mission()
+        t_max = sc.success.max_sim_duration_s
+        n_items = len(sc.mission_plan().items)
+        completed = False
+        while True:
+            swarm.check_children()
+            if swarm.clock_error is not None:
+                raise RuntimeError(f"lockstep clock failed: {swarm.clock_error}")
+            t = swarm.sim_time()
+            try:
+                mc = lead.wait("MISSION_CURRENT", 2.0)
+            except GcsError:
+                mc = None
+            if progress is not None:
+                progress(t, t_max, None if mc is None else mc.seq, n_items)
+            if mc is not None and getattr(mc, "mission_state", 0) == mav.MISSION_STATE_COMPLETE:
+                completed = True
+                break
+            if t >= t_max:
+                break
+        return RunResult(completed, swarm.sim_time(), time.monotonic() - wall0)
+    finally:
+        for c in clients.values():
+            c.close()
+
+
+def run_scenario(scenario: Scenario, out_dir: Path, speedup: Optional[float], seed: Optional[int] = None,
+                 port_offset: int = 0, quiet: bool = False) -> tuple[RunResult, object]:
+    """Launch, fly, stop, report. Returns (RunResult, Report)."""
+    from airship_swarm.report import build_report
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tlogs = out_dir / "tlogs"
+    tlogs.mkdir(exist_ok=True)
+    for old in tlogs.glob("*.tlog"):
+        old.unlink()
+    opts = SwarmOptions(speedup=speedup, run_dir=out_dir, tlog_dir=tlogs, port_offset=port_offset, seed=seed)
+    progress = None if quiet else _progress_printer()
+    with Swarm(scenario, opts) as swarm:
+        swarm.start()
+        result = fly(swarm, progress)
+    report = build_report(scenario, tlogs, out_dir)
+    result.passed = bool(report.passed)
+    return result, report
+
+
+def _progress_printer():
+    last = {"t": -math.inf}
+
+    def show(t: float, t_max: float, seq, n) -> None:
+        now = time.monotonic()
+        if now - last["t"] >= 2.0:
+            last["t"] = now
+            item = "-" if seq is None else f"{seq + 1}/{n}"
+            print(f"  sim {t:7.1f} s / {t_max:.0f} s   mission item {item}", flush=True)
+
+    return show

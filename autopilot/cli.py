@@ -1,0 +1,106 @@
+"""`airship-autopilot`: the onboard formation module of one airship.
+
+Connects to its vehicle over MAVLink (the companion link; any MAVLink vehicle by URL) and to the
+swarm over Zenoh (a router endpoint), and runs the attractor dynamics each clock tick.
+
+    airship-autopilot --id 2 --bus tcp/127.0.0.1:7447            # our SITL's companion port
+    airship-autopilot --id 2 --vehicle udpin:0.0.0.0:14540 ...    # any other MAVLink vehicle
+
+Clock: --clock lockstep (the launcher's master drives sim time) or --clock realtime
+(free-running at --speedup).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import argparse
+import logging
+import signal
+import sys
+from pathlib import Path
+from typing import Optional, Sequence
+
+from airship_common.config import ConfigError, read_yaml
+from airship_common.lockstep import FreeRunningClock, LockstepClock, LockstepError
+from airship_common.zenoh_config import open_client
+from airship_common.bus import SwarmBus
+from airship_common.mavlink_ids import companion_port
+from autopilot.controller import ControllerParams, ParameterError
+from autopilot.module import FormationModule, ModuleConfig
+from autopilot.transport import FormationTransport
+from autopilot.vehicle import VehicleLink
+
+log = logging.getLogger("airship-autopilot")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="airship-autopilot", description=__doc__.splitlines()[0])
+    p.add_argument("--id", type=int, required=True, help="airship id = its vehicle's MAVLink system id")
+    p.add_argument("--vehicle", default=None,
+                   help="MAVLink URL of the vehicle (default: this project's SITL companion link, "
+                        "udpin:127.0.0.1:<15600+K+id>)")
+    p.add_argument("--port-offset", type=int, default=0, help="K of the SITL port scheme")
+    p.add_argument("--bus", action="append", default=None,
+                   help="Zenoh router endpoint (repeatable; default tcp/127.0.0.1:7447)")
+    p.add_argument("--swarm", default="default", help="swarm id (Zenoh key prefix)")
+    p.add_argument("--clock", choices=["lockstep", "realtime"], default="realtime")
+    p.add_argument("--speedup", type=float, default=1.0, help="realtime clock: sim / wall time")
+    p.add_argument("--rate", type=float, default=10.0, help="realtime clock: ticks per sim second")
+    p.add_argument("--leader-timeout", type=float, default=3.0, help="sim s without leader data before holding")
+    p.add_argument("--params", default=None, help="YAML file of attractor-dynamics parameters")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--log-level", default="WARNING")
+    return p
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    a = build_parser().parse_args(argv)
+    logging.basicConfig(level=a.log_level.upper(), format=f"autopilot-{a.id} %(levelname)s %(message)s")
+    try:
+        params = ControllerParams.from_dict(read_yaml(a.params) or {}) if a.params else ControllerParams()
+    except (ConfigError, ParameterError) as exc:
+        print(f"airship-autopilot: {a.params}: {exc}", file=sys.stderr)
+        return 2
+    url = a.vehicle or f"udpin:127.0.0.1:{companion_port(a.id, a.port_offset)}"
+    stop = {"now": False}
+
+    def _stop(*_: object) -> None:
+        stop["now"] = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    cfg = ModuleConfig(airship_id=a.id, leader_timeout_s=a.leader_timeout, seed=a.seed, params=params)
+    with open_client(a.bus or ["tcp/127.0.0.1:7447"]) as session:
+        bus = SwarmBus(session, a.swarm)
+        vehicle = VehicleLink(url, a.id)
+        transport = FormationTransport(bus, a.id)
+        module = FormationModule(cfg, vehicle, transport)
+        clock = (LockstepClock(bus, f"autopilot-{a.id}") if a.clock == "lockstep"
+                 else FreeRunningClock(1.0 / a.rate, a.speedup))
+        try:
+            while not stop["now"]:
+                try:
+                    t = clock.wait_tick(timeout_s=1.0)
+                except LockstepError as exc:
+                    if "timeout" in type(exc).__name__.lower():
+                        continue
+                    log.warning("clock: %s", exc)
+                    break
+                module.read_inputs()
+                if isinstance(clock, LockstepClock):
+                    clock.drained()
+                module.tick(t)
+                clock.ack()
+        finally:
+            clock.close()
+            transport.close()
+            vehicle.close()
+            bus.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

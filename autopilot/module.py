@@ -1,0 +1,283 @@
+"""The onboard formation module of one airship: attractor dynamics between two MAVLink ends.
+
+Each tick (sim time t from the injected clock):
+1. read the vehicle link and the swarm transport (everything that arrived before the tick);
+2. take a new formation set (validate, acknowledge) or formation switch;
+3. publish the airship's own position frames to the swarm;
+4. lead: target = the vehicle's current mission waypoint, formation switches announced when
+   the vehicle reports a formation-switch item reached; follower: the leader's state from its
+   frames, or, if the leader is silent longer than `leader_timeout_s` or its presence is gone,
+   hold position (never fly toward a stale position) and say so on STATUSTEXT;
+5. step the FormationController and send the references as a setpoint.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mav
+
+from airship_common.mavlink_ids import MAV_CMD_FORMATION_SWITCH
+from autopilot.controller import (ControllerParams, FormationController, LeaderState, Obstacle,
+                                  OwnState, Target)
+from autopilot.formation_set import FormationSet, FormationSetError, ack_payload
+from autopilot.transport import FormationTransport
+from autopilot.vehicle import Kinematics, KinematicsDecoder, VehicleLink
+
+log = logging.getLogger(__name__)
+
+NAV_COMMANDS = {mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LOITER_UNLIM, mav.MAV_CMD_NAV_LOITER_TIME,
+                mav.MAV_CMD_NAV_LOITER_TURNS, mav.MAV_CMD_NAV_LOITER_TO_ALT}
+GLOBAL_FRAMES = {mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                 mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
+                 mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
+
+
+@dataclass(frozen=True)
+class ModuleConfig:
+    airship_id: int
+    leader_timeout_s: float = 3.0     # sim s without a leader sample before holding position
+    seed: int = 0                     # heading-noise seed (combined with the airship id)
+    params: ControllerParams = ControllerParams()
+
+
+@dataclass
+class ModuleStatus:
+    """What the module reports about itself (launcher status table, tests)."""
+
+    role: str = "idle"                # idle | lead | follower | holding
+    formation: Optional[str] = None
+    leader_id: Optional[int] = None
+    distance_error_m: float = math.nan
+    bearing_error_deg: float = math.nan
+    setpoints_sent: int = 0
+    sets_rejected: int = 0
+
+
+class FormationModule:
+    """One airship's formation behaviour; call `tick(t_s)` once per clock tick."""
+
+    def __init__(self, cfg: ModuleConfig, vehicle: VehicleLink, transport: FormationTransport) -> None:
+        self.cfg = cfg
+        self.id = cfg.airship_id
+        self.vehicle = vehicle
+        self.transport = transport
+        self.status = ModuleStatus()
+        self.fset: Optional[FormationSet] = None
+        self.active_index: Optional[int] = None
+        self.active_seq = -1
+        self.controller: Optional[FormationController] = None
+        self._rng = np.random.default_rng([cfg.seed, cfg.airship_id])
+        self._leader = KinematicsDecoder()
+        self._parser = mav.MAVLink(None)
+        self._parser.robust_parsing = True
+        self._leader_rx_t: Optional[float] = None
+        self._leader_gone = False
+        self._holding_at: Optional[Kinematics] = None
+        self._t_prev: Optional[float] = None
+        self._pending_reached: list[int] = []
+        self._last_status_t = -math.inf
+
+    # -- formation set and switches -------------------------------------------------------------
+
+    def _offer_set(self, payload: bytes) -> None:
+        upload_id = ""
+        try:
+            fs = FormationSet.from_json(payload)
+            upload_id = fs.upload_id
+            fs.check_airship(self.id)
+        except FormationSetError as exc:
+            self.status.sets_rejected += 1
+            self.transport.ack(ack_payload(upload_id, self.id, str(exc)))
+            self.vehicle.statustext(mav.MAV_SEVERITY_WARNING, f"formation set rejected: {exc}"[:50])
+            log.warning("airship %d: formation set rejected, keeping the previous one: %s", self.id, exc)
+            return
+        self.fset = fs
+        self.transport.ack(ack_payload(fs.upload_id, self.id, None))
+        self._activate(fs.initial if self.active_index is None or self.active_index >= len(fs.names) else self.active_index)
+
+    def _activate(self, index: int) -> None:
+        if self.fset is None or not 0 <= index < len(self.fset.matrices):
+            return
+        self.active_index = index
+        row = self.fset.matrices[index].row(self.id)
+        if self.controller is None:
+            self.controller = FormationController(row, self.cfg.params, self.id)
+        else:
+            self.controller.set_row(row)
+        self.status.formation = self.fset.names[index]
+        self.status.leader_id = None if row.is_lead else row.leader_id
+        self.status.role = "lead" if row.is_lead else "follower"
+        self.transport.follow(None if row.is_lead else row.leader_id)
+        if not row.is_lead and self._leader_rx_t is None:
+            self._leader = KinematicsDecoder()
+
+    def _on_switch(self, index: int, seq: int) -> None:
+        if seq > self.active_seq:
+            self.active_seq = seq
+            if index != self.active_index:
+                self.vehicle.statustext(mav.MAV_SEVERITY_INFO, f"formation switch to {index}")
+            self._activate(index)
+
+    # -- tick ---------------------------------------------------------------------------------
+
+    def read_inputs(self) -> None:
+        """Phase 1 of a tick: drain the vehicle link and the swarm queues."""
+        self.vehicle.poll()
+        frames, sets, actives, presence = self.transport.take()
+        for payload in sets:
+            self._offer_set(payload)
+        for index, seq in actives:
+            self._on_switch(index, seq)
+        for sysid, alive in presence:
+            if sysid == self.status.leader_id:
+                self._leader_gone = not alive
+        self._frames = frames
+
+    def tick(self, t_s: float) -> None:
+        """Phase 2 of a tick: publish, decide, send (call after read_inputs)."""
+        v = self.vehicle
+        is_lead = self.controller is not None and self.controller.row.is_lead
+        v.service(want_mission=is_lead)
+        self.transport.publish_own(v.position_frames())
+        for sysid, buf in self._frames:
+            if sysid != self.status.leader_id:
+                continue
+            for msg in self._parser.parse_buffer(buf) or []:
+                self._leader.feed(msg)
+                if msg.get_type() == "GLOBAL_POSITION_INT":
+                    self._leader_rx_t = t_s
+        self._frames = []
+        dt = None if self._t_prev is None else t_s - self._t_prev
+        self._t_prev = t_s
+        own_k = v.kinematics()
+        if t_s - self._last_status_t >= 1.0:
+            self._last_status_t = t_s
+            self.transport.publish_status(self.status_dict(t_s))
+        if own_k is None or self.controller is None or dt is None or dt <= 0.0:
+            return
+        own = OwnState(own_k.p_ned_m, own_k.psi_rad, own_k.u_mps, own_k.h_up_m, own_k.v_ned_mps)
+        obstacles = self._sensed_obstacles(own_k)
+        if is_lead:
+            self._lead_tick(t_s, dt, own, obstacles)
+        else:
+            self._follower_tick(t_s, dt, own, own_k, obstacles)
+
+    def _sensed_obstacles(self, own_k: Kinematics) -> list[Obstacle]:
+        """OBSTACLE_DISTANCE sectors as small round obstacles; the sectors that see this airship's
+        own leader are dropped, since the formation dynamics already keep the distance to it (as a
+        repeller as well it would push the follower 14-29 % off its column distance)."""
+        leader_p = None
+        if self.status.leader_id is not None and self._leader_rx_t is not None and self.vehicle.frame_origin:
+            lk = self._leader.kinematics(self.vehicle.frame_origin)
+            leader_p = None if lk is None else lk.p_ned_m
+        out = []
+        for o in self.vehicle.obstacles:
+            r = o.distance_m * math.tan(o.half_width_rad)
+            if leader_p is not None:
+                ang = own_k.psi_rad + o.bearing_rad
+                n = own_k.p_ned_m[0] + o.distance_m * math.cos(ang)
+                e = own_k.p_ned_m[1] + o.distance_m * math.sin(ang)
+                if math.hypot(n - leader_p[0], e - leader_p[1]) < self.cfg.params.r_airship_m * 2.0 + r:
+                    continue
+            out.append(Obstacle.seen(o.bearing_rad, o.distance_m + r, r))
+        return out
+
+    def _lead_tick(self, t_s: float, dt: float, own: OwnState, obstacles: list[Obstacle]) -> None:
+        v = self.vehicle
+        self._pending_reached.extend(v.take_reached())
+        still = []
+        for seq in self._pending_reached:
+            item = v.mission.items.get(seq)
+            if item is None:
+                still.append(seq)
+            elif item.command == MAV_CMD_FORMATION_SWITCH:
+                index = int(round(item.param1))
+                seq_out = max(self.active_seq, 0) + 1
+                self.transport.announce_switch(index, seq_out)
+                self._on_switch(index, seq_out)
+        self._pending_reached = still if v.mission.count else []
+        target = self._current_target()
+        if target is None:
+            return
+        p_ned, final, speed = target
+        refs = self.controller.step(dt, own, Target(p_ned, final=final, speed_mps=speed), obstacles,
+                                    float(self._rng.standard_normal()))
+        self._send(t_s, refs)
+
+    def _current_target(self) -> Optional[tuple[tuple[float, float, float], bool, Optional[float]]]:
+        v = self.vehicle
+        mc, m, origin = v.mission_current, v.mission, v.frame_origin
+        if mc is None or not m.complete or origin is None:
+            return None
+        nav = [s for s in sorted(m.items) if m.items[s].command in NAV_COMMANDS and m.items[s].frame in GLOBAL_FRAMES]
+        if not nav:
+            return None
+        ahead = [s for s in nav if s >= mc.seq]
+        seq = ahead[0] if ahead else nav[-1]
+        it = m.items[seq]
+        alt = it.z if it.frame in (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT) else origin.alt_m + it.z
+        p = origin.to_ned(it.x * 1e-7, it.y * 1e-7, alt)
+        speed = None
+        for s_ in sorted(m.items):
+            if s_ > seq:
+                break
+            if m.items[s_].command == mav.MAV_CMD_DO_CHANGE_SPEED and m.items[s_].param2 > 0:
+                speed = float(m.items[s_].param2)
+        return p, seq == nav[-1], speed
+
+    def _follower_tick(self, t_s: float, dt: float, own: OwnState, own_k: Kinematics,
+                       obstacles: list[Obstacle]) -> None:
+        leader_k = self._leader.kinematics(self.vehicle.frame_origin) if self._leader_rx_t is not None else None
+        stale = (self._leader_rx_t is None or t_s - self._leader_rx_t > self.cfg.leader_timeout_s
+                 or self._leader_gone)
+        if stale or leader_k is None:
+            if self._holding_at is None:
+                self._holding_at = own_k
+                self.status.role = "holding"
+                self.vehicle.statustext(mav.MAV_SEVERITY_WARNING,
+                                        f"leader {self.status.leader_id} lost: holding position")
+            h = self._holding_at
+            self.vehicle.send_hold(t_s, h.p_ned_m, h.psi_rad)
+            self.status.setpoints_sent += 1
+            return
+        if self._holding_at is not None:
+            self._holding_at = None
+            self.status.role = "follower"
+            self.controller.reset()
+            self.vehicle.statustext(mav.MAV_SEVERITY_INFO, f"leader {self.status.leader_id} back: rejoining")
+        leader = LeaderState(leader_k.p_ned_m, leader_k.psi_rad, leader_k.v_ned_mps, leader_k.h_up_m,
+                             leader_k.r_radps)
+        row = self.controller.row
+        dn, de = leader.p_ned_m[0] - own.p_ned_m[0], leader.p_ned_m[1] - own.p_ned_m[1]
+        self.status.distance_error_m = math.hypot(dn, de) - row.l_d_m
+        gamma = math.atan2(de, dn)
+        err = (leader.psi_rad - gamma) - row.dgamma_d_rad
+        self.status.bearing_error_deg = math.degrees((err + math.pi) % (2 * math.pi) - math.pi)
+        refs = self.controller.step(dt, own, leader, obstacles, float(self._rng.standard_normal()))
+        self._send(t_s, refs)
+
+    def status_dict(self, t_s: float) -> dict:
+        """Status for the launcher's table (JSON-ready)."""
+        st, v = self.status, self.vehicle
+        hb = v.heartbeat
+
+        def num(x: float):
+            return None if x != x else round(x, 2)
+
+        return {"id": self.id, "t_s": round(t_s, 2), "role": st.role, "formation": st.formation,
+                "leader": st.leader_id, "distance_error_m": num(st.distance_error_m),
+                "bearing_error_deg": num(st.bearing_error_deg), "armed": v.armed,
+                "custom_mode": None if hb is None else int(hb.custom_mode),
+                "autopilot": None if hb is None else int(hb.autopilot),
+                "vehicle_link": v.heartbeat is not None, "setpoints": st.setpoints_sent,
+                "sets_rejected": st.sets_rejected}
+
+    def _send(self, t_s: float, refs) -> None:
+        self.vehicle.send_references(t_s, refs.psi_d_rad, refs.u_d_mps, refs.h_d_up_m, refs.r_ff_radps,
+                                     refs.h_dot_ff_mps)
+        self.status.setpoints_sent += 1

@@ -1,0 +1,277 @@
+"""The formation module's MAVLink link to its own vehicle (companion link).
+
+Reads the vehicle's state, obstacle sensor, mode and mission progress; downloads the mission
+(non-blocking, one request per message received, so it works inside a lockstep tick); sends
+setpoints and STATUSTEXT. Works against any MAVLink vehicle by URL: this project's SITL or an
+ArduPilot/PX4 airship. No Zenoh here.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Optional
+
+import pymap3d
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mav
+
+from airship_common.mavlink_ids import FORMATION_MODULE_COMPONENT_ID, FC_COMPONENT_ID
+
+POSITION_MESSAGES = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")
+
+# SET_POSITION_TARGET_LOCAL_NED type_mask: 1 = field ignored.
+_IGNORE_XY = mav.POSITION_TARGET_TYPEMASK_X_IGNORE | mav.POSITION_TARGET_TYPEMASK_Y_IGNORE
+_IGNORE_ACC = (mav.POSITION_TARGET_TYPEMASK_AX_IGNORE | mav.POSITION_TARGET_TYPEMASK_AY_IGNORE
+               | mav.POSITION_TARGET_TYPEMASK_AZ_IGNORE)
+MASK_VXY_Z = _IGNORE_XY | _IGNORE_ACC          # vx, vy, vz, z, yaw, yaw_rate used
+MASK_POS_YAW = (mav.POSITION_TARGET_TYPEMASK_VX_IGNORE | mav.POSITION_TARGET_TYPEMASK_VY_IGNORE
+                | mav.POSITION_TARGET_TYPEMASK_VZ_IGNORE | _IGNORE_ACC
+                | mav.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE)
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Geodetic origin of the vehicle's local NED frame (deg, deg, m AMSL)."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+
+    def to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
+        n, e, d = pymap3d.geodetic2ned(lat_deg, lon_deg, alt_m, self.lat_deg, self.lon_deg, self.alt_m)
+        return float(n), float(e), float(d)
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """One airship's state from GLOBAL_POSITION_INT + ATTITUDE, in a given local NED frame."""
+
+    t_boot_s: float                          # the vehicle's time_boot_ms / 1000 (its sim time)
+    p_ned_m: tuple[float, float, float]
+    v_ned_mps: tuple[float, float, float]
+    psi_rad: float
+    h_up_m: float
+    r_radps: Optional[float] = None          # yaw rate (ATTITUDE.yawspeed), rad/s
+
+    @property
+    def u_mps(self) -> float:
+        """Ground velocity along the heading (m/s): the forward speed the references command."""
+        return self.v_ned_mps[0] * math.cos(self.psi_rad) + self.v_ned_mps[1] * math.sin(self.psi_rad)
+
+
+class KinematicsDecoder:
+    """Builds Kinematics from MAVLink position messages (own vehicle or a leader's frames)."""
+
+    def __init__(self) -> None:
+        self.gpi: Optional[object] = None
+        self.att: Optional[object] = None
+
+    def feed(self, msg) -> None:
+        t = msg.get_type()
+        if t == "GLOBAL_POSITION_INT":
+            self.gpi = msg
+        elif t == "ATTITUDE":
+            self.att = msg
+
+    def kinematics(self, origin: Origin) -> Optional[Kinematics]:
+        g, a = self.gpi, self.att
+        if g is None:
+            return None
+        p = origin.to_ned(g.lat * 1e-7, g.lon * 1e-7, g.alt * 1e-3)
+        if a is not None:
+            psi = float(a.yaw)
+        elif g.hdg != 65535:
+            psi = math.radians(g.hdg / 100.0)
+        else:
+            psi = math.atan2(g.vy, g.vx)
+        v = (g.vx / 100.0, g.vy / 100.0, g.vz / 100.0)
+        r = None if a is None else float(a.yawspeed)
+        return Kinematics(g.time_boot_ms / 1000.0, p, v, (psi + math.pi) % (2 * math.pi) - math.pi, -p[2], r)
+
+
+@dataclass
+class MissionCache:
+    """The vehicle's mission as downloaded with the mission protocol (MISSION_ITEM_INT)."""
+
+    count: Optional[int] = None
+    items: dict[int, object] = field(default_factory=dict)
+    requested_list_at: float = -math.inf
+    next_request: int = 0
+
+    @property
+    def complete(self) -> bool:
+        return self.count is not None and len(self.items) == self.count
+
+
+@dataclass(frozen=True)
+class SensedObstacle:
+    """One OBSTACLE_DISTANCE sector: bearing relative to the heading (rad, clockwise), distance
+    to the nearest surface (m) and the sector's half width (rad)."""
+
+    bearing_rad: float
+    distance_m: float
+    half_width_rad: float
+
+
+class VehicleLink:
+    """Companion-link MAVLink connection of the formation module to vehicle `sysid`."""
+
+    def __init__(self, url: str, sysid: int, *, source_component: int = FORMATION_MODULE_COMPONENT_ID) -> None:
+        self.sysid = sysid
+        self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=source_component,
+                                               dialect="common", autoreconnect=True)
+        self.conn.mav.robust_parsing = True
+        self.own = KinematicsDecoder()
+        self.origin: Optional[Origin] = None
+        self.home: Optional[Origin] = None
+        self.heartbeat = None
+        self.mission_current = None
+        self.mission = MissionCache()
+        self.mission_signature: Optional[tuple[int, int]] = None
+        self.reached: list[int] = []
+        self.obstacles: list[SensedObstacle] = []
+        self.latest_frames: dict[str, bytes] = {}
+        self._last_hb_sent = -math.inf
+        self._asked_origin_at = -math.inf
+
+    # -- receiving -------------------------------------------------------------------------
+
+    def poll(self) -> int:
+        """Read every queued message without blocking; returns how many were handled."""
+        n = 0
+        while True:
+            msg = self.conn.recv_match(blocking=False)
+            if msg is None:
+                return n
+            if msg.get_srcSystem() != self.sysid or msg.get_type() == "BAD_DATA":
+                continue
+            n += 1
+            self._handle(msg)
+
+    def _handle(self, msg) -> None:
+        t = msg.get_type()
+        if t in POSITION_MESSAGES:
+            self.own.feed(msg)
+            self.latest_frames[t] = bytes(msg.get_msgbuf())
+        elif t == "HEARTBEAT" and msg.get_srcComponent() == FC_COMPONENT_ID:
+            self.heartbeat = msg
+        elif t == "GPS_GLOBAL_ORIGIN":
+            self.origin = Origin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        elif t == "HOME_POSITION":
+            self.home = Origin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        elif t == "MISSION_CURRENT":
+            self.mission_current = msg
+            sig = (int(getattr(msg, "total", 0) or 0), int(getattr(msg, "mission_id", 0) or 0))
+            if sig != self.mission_signature:
+                self.mission_signature = sig
+                self.mission = MissionCache()
+        elif t == "MISSION_ITEM_REACHED":
+            self.reached.append(int(msg.seq))
+        elif t == "MISSION_COUNT" and msg.mission_type == mav.MAV_MISSION_TYPE_MISSION:
+            self.mission.count = int(msg.count)
+            self.mission.items.clear()
+            self.mission.next_request = 0
+            self._request_next_item()
+        elif t == "MISSION_ITEM_INT" and msg.mission_type == mav.MAV_MISSION_TYPE_MISSION:
+            if self.mission.count is not None and msg.seq < self.mission.count:
+                self.mission.items[int(msg.seq)] = msg
+                self.mission.next_request = int(msg.seq) + 1
+                self._request_next_item()
+        elif t == "OBSTACLE_DISTANCE":
+            self.obstacles = _sectors(msg)
+
+    def _request_next_item(self) -> None:
+        m = self.mission
+        if m.count is None:
+            return
+        if m.next_request < m.count:
+            self.conn.mav.mission_request_int_send(self.sysid, FC_COMPONENT_ID, m.next_request,
+                                                   mav.MAV_MISSION_TYPE_MISSION)
+        else:
+            self.conn.mav.mission_ack_send(self.sysid, FC_COMPONENT_ID, mav.MAV_MISSION_ACCEPTED,
+                                           mav.MAV_MISSION_TYPE_MISSION)
+
+    # -- housekeeping (wall-clock protocol timers) ------------------------------------------
+
+    def service(self, want_mission: bool) -> None:
+        """Heartbeat at 1 Hz, origin request, mission (re)download when needed. Wall time: these
+        are protocol timers the vehicle judges in wall time, not control timers."""
+        now = time.monotonic()
+        if now - self._last_hb_sent >= 1.0:
+            self._last_hb_sent = now
+            self.conn.mav.heartbeat_send(mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+                                         mav.MAV_STATE_ACTIVE)
+        if self.origin is None and now - self._asked_origin_at > 1.0:
+            self._asked_origin_at = now
+            self.conn.mav.command_long_send(self.sysid, FC_COMPONENT_ID, mav.MAV_CMD_REQUEST_MESSAGE, 0,
+                                            mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, 0, 0, 0, 0, 0, 0)
+        m = self.mission
+        if want_mission and not m.complete and now - m.requested_list_at > 1.0:
+            m.requested_list_at = now
+            if m.count is None:
+                self.conn.mav.mission_request_list_send(self.sysid, FC_COMPONENT_ID, mav.MAV_MISSION_TYPE_MISSION)
+            else:
+                self._request_next_item()
+
+    # -- state --------------------------------------------------------------------------------
+
+    @property
+    def frame_origin(self) -> Optional[Origin]:
+        return self.origin or self.home
+
+    def kinematics(self) -> Optional[Kinematics]:
+        o = self.frame_origin
+        return None if o is None else self.own.kinematics(o)
+
+    @property
+    def armed(self) -> bool:
+        hb = self.heartbeat
+        return hb is not None and bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def position_frames(self) -> bytes:
+        """The newest MAVLink 2 frames of the airship's position messages, concatenated."""
+        return b"".join(self.latest_frames[k] for k in POSITION_MESSAGES if k in self.latest_frames)
+
+    def take_reached(self) -> list[int]:
+        out, self.reached = self.reached, []
+        return out
+
+    # -- sending ------------------------------------------------------------------------------
+
+    def send_references(self, t_s: float, psi_rad: float, u_mps: float, h_up_m: float,
+                        r_ff_radps: float, h_dot_ff_mps: float) -> None:
+        """Heading/speed/altitude references as SET_POSITION_TARGET_LOCAL_NED: velocity
+        u (cos psi, sin psi), altitude as z, yaw psi and yaw rate as feed-forward."""
+        self.conn.mav.set_position_target_local_ned_send(
+            int(t_s * 1000) & 0xFFFFFFFF, self.sysid, FC_COMPONENT_ID, mav.MAV_FRAME_LOCAL_NED, MASK_VXY_Z,
+            0.0, 0.0, -h_up_m, u_mps * math.cos(psi_rad), u_mps * math.sin(psi_rad), -h_dot_ff_mps,
+            0.0, 0.0, 0.0, psi_rad, r_ff_radps)
+
+    def send_hold(self, t_s: float, p_ned_m: tuple[float, float, float], psi_rad: float) -> None:
+        """Hold position p_ned_m with heading psi_rad."""
+        self.conn.mav.set_position_target_local_ned_send(
+            int(t_s * 1000) & 0xFFFFFFFF, self.sysid, FC_COMPONENT_ID, mav.MAV_FRAME_LOCAL_NED, MASK_POS_YAW,
+            p_ned_m[0], p_ned_m[1], p_ned_m[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, psi_rad, 0.0)
+
+    def statustext(self, severity: int, text: str) -> None:
+        self.conn.mav.statustext_send(severity, text.encode()[:50])
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+def _sectors(msg) -> list[SensedObstacle]:
+    inc = float(msg.increment_f) if getattr(msg, "increment_f", 0.0) else float(msg.increment)
+    if inc <= 0.0:
+        return []
+    out = []
+    offset = float(getattr(msg, "angle_offset", 0.0) or 0.0)
+    for i, d_cm in enumerate(msg.distances):
+        if d_cm == 65535 or d_cm < msg.min_distance or d_cm > msg.max_distance:
+            continue
+        if d_cm == msg.max_distance + 1:
+            continue
+        out.append(SensedObstacle(math.radians(offset + i * inc), d_cm / 100.0, math.radians(inc) / 2.0))
+    return out

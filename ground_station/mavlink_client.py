@@ -1,0 +1,168 @@
+"""The ground station's MAVLink side: one vehicle at a time, over pymavlink, wall-clock timeouts.
+
+Commands and the mission protocol are judged in wall time, as a real GCS does; the vehicle
+answers within its next sim step, so this works in real time and in lockstep alike.
+Mode numbers: PX4 encoding (custom_mode = main << 16 | sub << 24) for a PX4-personality vehicle,
+ArduPilot Blimp numbers for an ArduPilot one (read from HEARTBEAT.autopilot).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable, Iterable, Optional
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mav
+
+from airship_common.mavlink_ids import FC_COMPONENT_ID, GCS_SYSTEM_ID
+
+PX4_MODES = {"MANUAL": (1, 0), "TAKEOFF": (4, 2), "HOLD": (4, 3), "MISSION": (4, 4), "RTL": (4, 5),
+             "LAND": (4, 6), "OFFBOARD": (6, 0)}
+BLIMP_MODES = {"LAND": 0, "MANUAL": 1, "HOLD": 3, "RTL": 4, "MISSION": 5, "OFFBOARD": 30}
+
+
+class GcsError(RuntimeError):
+    """A vehicle refused or did not answer; the message says which vehicle and what."""
+
+
+@dataclass(frozen=True)
+class MissionItemInt:
+    """What one MISSION_ITEM_INT carries (see ground_station.mission_files.MissionItem)."""
+
+    frame: int
+    command: int
+    autocontinue: bool
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+
+
+class VehicleClient:
+    """A MAVLink connection to vehicle `sysid` as the ground station (system 255)."""
+
+    def __init__(self, url: str, sysid: int, *, source_system: int = GCS_SYSTEM_ID,
+                 heartbeat_timeout_s: float = 15.0) -> None:
+        self.sysid = sysid
+        self.conn = mavutil.mavlink_connection(url, source_system=source_system, source_component=190,
+                                               dialect="common")
+        self.conn.mav.robust_parsing = True
+        self._hb_sent = 0.0
+        self.heartbeat = self.wait("HEARTBEAT", heartbeat_timeout_s,
+                                   lambda m: m.get_srcComponent() == FC_COMPONENT_ID,
+                                   what="a HEARTBEAT")
+        self.is_px4 = self.heartbeat.autopilot == mav.MAV_AUTOPILOT_PX4
+
+    # -- plumbing -----------------------------------------------------------------------------
+
+    def _beat(self) -> None:
+        now = time.monotonic()
+        if now - self._hb_sent >= 1.0:
+            self._hb_sent = now
+            self.conn.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE)
+
+    def wait(self, mtype: str | Iterable[str], timeout_s: float, cond: Optional[Callable] = None,
+             what: Optional[str] = None):
+        """Next message of `mtype` from this vehicle satisfying `cond`; GcsError on timeout."""
+        types = {mtype} if isinstance(mtype, str) else set(mtype)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            self._beat()
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                raise GcsError(f"airship {self.sysid}: no {what or '/'.join(sorted(types))} within {timeout_s:.0f} s")
+            msg = self.conn.recv_match(blocking=True, timeout=min(left, 0.2))
+            if msg is None or msg.get_srcSystem() != self.sysid:
+                continue
+            if msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == FC_COMPONENT_ID:
+                self.heartbeat = msg
+            if msg.get_type() in types and (cond is None or cond(msg)):
+                return msg
+
+    def command(self, cmd: int, *params: float, timeout_s: float = 5.0, retries: int = 3) -> None:
+        """COMMAND_LONG with retransmission; GcsError unless MAV_RESULT_ACCEPTED."""
+        p = list(params) + [0.0] * (7 - len(params))
+        for attempt in range(retries):
+            self.conn.mav.command_long_send(self.sysid, FC_COMPONENT_ID, cmd, attempt, *p)
+            try:
+                ack = self.wait("COMMAND_ACK", timeout_s / retries, lambda m: m.command == cmd)
+            except GcsError:
+                continue
+            if ack.result == mav.MAV_RESULT_ACCEPTED:
+                return
+            if ack.result == mav.MAV_RESULT_IN_PROGRESS:
+                continue
+            name = mav.enums["MAV_CMD"][cmd].name if cmd in mav.enums["MAV_CMD"] else str(cmd)
+            res = mav.enums["MAV_RESULT"][ack.result].name
+            raise GcsError(f"airship {self.sysid}: {name} refused: {res}")
+        raise GcsError(f"airship {self.sysid}: no COMMAND_ACK for command {cmd}")
+
+    # -- actions ------------------------------------------------------------------------------
+
+    def arm(self, arm: bool = True) -> None:
+        self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0)
+
+    def set_mode(self, name: str) -> None:
+        """Set a mode by name (MANUAL, HOLD, MISSION, OFFBOARD, RTL, LAND, TAKEOFF)."""
+        flag = float(mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+        if self.is_px4:
+            main, sub = PX4_MODES[name]
+            self.command(mav.MAV_CMD_DO_SET_MODE, flag, float(main), float(sub))
+        else:
+            self.command(mav.MAV_CMD_DO_SET_MODE, flag, float(BLIMP_MODES[name]))
+
+    def mode_name(self) -> Optional[str]:
+        cm = self.heartbeat.custom_mode
+        if self.is_px4:
+            key = ((cm >> 16) & 0xFF, (cm >> 24) & 0xFF)
+            for n, v in PX4_MODES.items():
+                if v == key or (v[0] == key[0] and key[0] != 4):
+                    return n
+            return None
+        return {v: k for k, v in BLIMP_MODES.items()}.get(cm)
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.heartbeat.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+
+    def start_mission(self) -> None:
+        self.command(mav.MAV_CMD_MISSION_START, 0.0, 0.0)
+
+    # -- mission protocol ---------------------------------------------------------------------
+
+    def upload_mission(self, items: list[MissionItemInt], timeout_s: float = 10.0) -> None:
+        """Upload with MISSION_COUNT / MISSION_REQUEST_INT / MISSION_ACK; GcsError naming the
+        vehicle's MAV_MISSION_RESULT if it refuses."""
+        n = len(items)
+        self.conn.mav.mission_count_send(self.sysid, FC_COMPONENT_ID, n, mav.MAV_MISSION_TYPE_MISSION)
+        deadline = time.monotonic() + timeout_s
+        last_count = time.monotonic()
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                raise GcsError(f"airship {self.sysid}: mission upload timed out")
+            try:
+                msg = self.wait(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"), min(left, 1.0))
+            except GcsError:
+                if time.monotonic() - last_count > 1.0 and n > 0:
+                    last_count = time.monotonic()
+                    self.conn.mav.mission_count_send(self.sysid, FC_COMPONENT_ID, n, mav.MAV_MISSION_TYPE_MISSION)
+                continue
+            if msg.get_type() == "MISSION_ACK":
+                if msg.type == mav.MAV_MISSION_ACCEPTED:
+                    return
+                raise GcsError(f"airship {self.sysid}: mission refused: {mav.enums['MAV_MISSION_RESULT'][msg.type].name}")
+            seq = msg.seq
+            if not 0 <= seq < n:
+                continue
+            it = items[seq]
+            self.conn.mav.mission_item_int_send(
+                self.sysid, FC_COMPONENT_ID, seq, it.frame, it.command, 0, int(it.autocontinue),
+                it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, mav.MAV_MISSION_TYPE_MISSION)
+
+    def close(self) -> None:
+        self.conn.close()
