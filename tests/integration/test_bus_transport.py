@@ -11,7 +11,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import pytest
 import zenoh
@@ -53,6 +53,15 @@ def _router_on_free_port(**kwargs: object) -> Iterator[tuple[str, zenoh.Session]
 @pytest.fixture
 def router() -> Iterator[tuple[str, zenoh.Session]]:
     yield from _router_on_free_port()
+
+
+def _eventually(get: Callable[[], object], want: object, timeout_s: float = 3.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if get() == want:
+            return True
+        time.sleep(0.02)
+    return False
 
 
 def _sigterm_exits() -> None:
@@ -202,7 +211,9 @@ def test_formation_set_served_by_uploader_when_router_has_no_store():
                 SwarmBus(b, SWARM) as ship:
             assert ship.get_formation_set(timeout_s=1.0) is None
             gcs.put_formation_set(b"set-1")
-            assert ship.get_formation_set() == b"set-1"
+            # The uploader's queryable reaches the router on another link than the query:
+            # eventually consistent, within milliseconds.
+            assert _eventually(ship.get_formation_set, b"set-1")
             gcs.close()
             assert ship.get_formation_set(timeout_s=1.0) is None
 
@@ -240,14 +251,14 @@ def test_killed_process_is_seen_gone_within_documented_timeout(router):
         p.start()
         try:
             _wait_presence(events, 11, True, 15.0)
-            assert bus.present() == {11}
+            assert _eventually(bus.present, {11})
             t_kill = time.monotonic()
             os.kill(p.pid, signal.SIGKILL)
             t_gone = _wait_presence(events, 11, False, 2.0)
         finally:
             p.join(5.0)
         assert t_gone - t_kill < 0.5
-        assert bus.present() == set()
+        assert _eventually(bus.present, set())
 
 
 def test_hung_process_is_seen_gone_after_the_lease():
@@ -309,7 +320,7 @@ def test_two_routers_with_auth_relay_between_hosts(tmp_path):
                 time.sleep(0.02)
             assert got and got[0].startswith(b"hello-")
             bus_a.put_formation_set(b"fs")
-            assert bus_b.get_formation_set() == b"fs"
+            assert _eventually(bus_b.get_formation_set, b"fs")
         bad = cfg_a.model_copy(update={"auth": UserPassword(user="ship", password="wrong")})
         with pytest.raises(zenoh.ZError):
             with open_client(bad.model_copy(update={"connect_timeout_ms": 0})):

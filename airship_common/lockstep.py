@@ -1,0 +1,734 @@
+"""The one sim clock of a swarm run: a lockstep master over Zenoh, or free-running wall time.
+
+Lockstep (``--speedup K`` or ``--speedup max``): the launcher runs a ``LockstepMaster`` that
+publishes tick k with sim time t_k = k * quantum_s and publishes tick k+1 only after every
+registered participant acknowledged tick k. Each participant process runs::
+
+    clock = LockstepClock(bus, "sitl-3")
+    while True:
+        t = clock.wait_tick()     # blocks until the next tick; t is its sim time (s)
+        drain_sockets()           # everything peers sent before their acks is already queued
+        do_work_up_to(t)          # integrate, run control, send MAVLink (UDP/Zenoh) ...
+        clock.ack()               # ... and only then acknowledge
+
+Determinism (same scenario + seed = same flight) follows from the ordering argument in
+docs/transport.md: whatever a participant sends before its ack is already queued at its receiver
+when the next tick arrives there, so every participant sees the same inputs at every tick no
+matter how the OS schedules the processes.
+
+Free-running (one process, no master): ``FreeRunningClock`` offers the same
+``wait_tick``/``ack``/``now`` API, pacing ticks against the wall clock (airship_common.clock.WallClock).
+
+Keys (under ``airswarm/<swarm>/clock/``): ``tick`` (master -> all), ``ack/<name>`` (participant ->
+master), ``member/<name>`` (participant liveliness token), ``master`` (master liveliness token).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import random
+import re
+import socket
+import struct
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import zenoh
+
+from airship_common.bus import QOS, SwarmBus, clock_key, undeclare_all
+from airship_common.clock import WallClock
+
+log = logging.getLogger(__name__)
+
+# run_id (u64), tick index k (i64), t_k (s, f64), flags
+_TICK = struct.Struct("<Qqdb")
+# run_id (u64), tick index k (i64), flags
+_ACK = struct.Struct("<Qqb")
+# tick flags
+_FLAG_STOP = 1
+_FLAG_SEND = 2  # phase B of a two-phase tick: every participant drained, sending is safe
+_FLAG_TWO_PHASE = 4  # on phase A: this tick has a phase B
+# ack flags
+_FLAG_LEAVE = 1
+_FLAG_DRAINED = 2
+RESEND_INITIAL_S = 0.05
+RESEND_MAX_S = 1.0
+"""While acks are outstanding the master re-publishes the current tick message after 50 ms,
+then with doubling intervals up to 1 s. Zenoh does not lose samples on a live link, but a
+participant that just registered may not have its subscription known everywhere yet; the copy
+reaches it, and a participant answers a copy of a message it already acknowledged by acking
+again (covering a lost ack the same way)."""
+LEAVE_GRACE_S = 0.2
+"""A vanished participant is declared lost this long after its liveliness DELETE unless its
+LEAVE message arrives (or its token reappears, e.g. after a router hiccup) in the meantime."""
+_NAME_RE = re.compile(r"^[A-Za-z0-9_\-.]+$")
+
+
+class LockstepError(RuntimeError):
+    """Base of lockstep failures."""
+
+
+class LockstepTimeout(LockstepError):
+    """Something the clock waited for did not come in time (the message says what)."""
+
+
+class ParticipantLost(LockstepError):
+    """A registered participant vanished (crash, kill, lease expiry) without leaving."""
+
+    def __init__(self, name: str, tick: int):
+        super().__init__(f"lockstep participant {name!r} lost while tick {tick} was outstanding")
+        self.name = name
+        self.tick = tick
+
+
+class MasterLost(LockstepError):
+    """The lockstep master vanished while a participant waited for a tick."""
+
+
+class ClockStopped(LockstepError):
+    """The master ended the run (``LockstepMaster.stop``); no more ticks will come."""
+
+
+class TickSource(Protocol):
+    """What a participant loop needs: the Clock protocol plus tick/ack."""
+
+    def now(self) -> float:
+        """Sim time (s) of the latest tick returned by wait_tick (t0 before the first)."""
+        ...
+
+    def wait_tick(self, timeout_s: float | None = None) -> float:
+        """Block until the next tick; return its sim time (s)."""
+        ...
+
+    def ack(self) -> None:
+        """Report that the work up to the current tick's sim time is done."""
+        ...
+
+    def close(self) -> None: ...
+
+
+def _check_name(name: str) -> str:
+    if not isinstance(name, str) or not _NAME_RE.match(name):
+        raise ValueError(f"bad participant name {name!r}: letters, digits, '_', '-', '.' only")
+    return name
+
+
+@dataclass(frozen=True)
+class LockstepStats:
+    """Counters of a master since its first tick."""
+
+    ticks: int
+    """Ticks fully acknowledged."""
+    sim_time_s: float
+    """Sim time of the last fully acknowledged tick (s)."""
+    wall_time_s: float
+    """Wall time from publishing tick 0 to the last full acknowledgement (s)."""
+    achieved_speedup: float
+    """sim_time_s / wall_time_s (inf before any wall time passed)."""
+    behind_ticks: int
+    """Ticks published later than their pacing deadline (finite speedup only)."""
+    max_lag_s: float
+    """Largest wall-time lag behind the pacing schedule (s)."""
+    mean_round_trip_s: float
+    """Mean wall time from publishing a tick to its last ack (s): the per-tick overhead plus
+    the participants' work."""
+    resent_messages: int
+    """Tick messages re-published because acks were slow or lost."""
+
+
+class LockstepMaster:
+    """Publishes the ticks of one swarm and waits for every participant's ack of each.
+
+    ``participants_expected``: an int N (start when N participants registered) or a set of names
+    (start when all of them registered). Participants that register later are waited for from the
+    first tick published after their registration. ``speedup``: sim seconds per wall second, or
+    None for as fast as possible.
+
+    A participant that disappears without leaving (killed process: seen in ~10 ms; hung process:
+    at the bus lease) makes ``step`` raise ParticipantLost, unless ``on_participant_lost(name,
+    tick)`` is given, in which case the run continues without it. A participant that is alive but
+    never acks makes ``step`` raise LockstepTimeout after ``ack_timeout_s``. After either error a
+    further ``step()`` resumes waiting for the same tick.
+    """
+
+    def __init__(
+        self,
+        bus: SwarmBus,
+        participants_expected: int | set[str],
+        quantum_s: float,
+        speedup: float | None = None,
+        *,
+        ack_timeout_s: float = 10.0,
+        start_timeout_s: float = 30.0,
+        on_participant_lost: Callable[[str, int], None] | None = None,
+        on_behind: Callable[[float], None] | None = None,
+        two_phase: bool = True,
+    ):
+        if not quantum_s > 0.0 or not math.isfinite(quantum_s):
+            raise ValueError(f"quantum_s must be positive and finite, got {quantum_s}")
+        if speedup is not None and not speedup > 0.0:
+            raise ValueError(f"speedup must be positive or None (as fast as possible), got {speedup}")
+        if isinstance(participants_expected, int):
+            if participants_expected < 0:
+                raise ValueError("participants_expected must be >= 0")
+            self._expected_n, self._expected_names = participants_expected, frozenset[str]()
+        else:
+            self._expected_names = frozenset(_check_name(n) for n in participants_expected)
+            self._expected_n = len(self._expected_names)
+        self.bus = bus
+        self.quantum_s = float(quantum_s)
+        self.speedup = None if speedup is None else float(speedup)
+        self.ack_timeout_s = float(ack_timeout_s)
+        self.start_timeout_s = float(start_timeout_s)
+        self.on_participant_lost = on_participant_lost
+        self.on_behind = on_behind
+        self.two_phase = bool(two_phase)
+        self.run_id = random.getrandbits(63)
+
+        self._cond = threading.Condition()
+        self._members: set[str] = set()
+        self._leaving: set[str] = set()
+        self._lost: deque[str] = deque()
+        self._vanished: dict[str, float] = {}
+        self._acked: set[str] = set()
+        self._required: set[str] = set()
+        self._pending_k: int | None = None
+        self._draining = False
+        self._next_k = 0
+        self._started = False
+        self._closed = False
+
+        self._wall0: float | None = None
+        self._t_publish = 0.0
+        self._ticks_done = 0
+        self._wall_last = 0.0
+        self._behind = 0
+        self._max_lag_s = 0.0
+        self._rt_sum_s = 0.0
+        self._resent = 0
+        self._phase_msg = b""
+        self._last_behind_log = -math.inf
+
+        s = bus.session
+        self._tick_pub = s.declare_publisher(clock_key(bus.swarm_id, "tick"), **QOS)
+        self._ack_sub = s.declare_subscriber(
+            clock_key(bus.swarm_id, "ack", "*"),
+            zenoh.handlers.Callback(self._on_ack, indirect=False),
+        )
+        self._member_sub = s.liveliness().declare_subscriber(
+            clock_key(bus.swarm_id, "member", "*"),
+            zenoh.handlers.Callback(self._on_member, indirect=False),
+            history=True,
+        )
+        self._token = s.liveliness().declare_token(clock_key(bus.swarm_id, "master"))
+
+    # -- zenoh callbacks (receive thread) ---------------------------------------------------
+
+    def _on_member(self, sample: zenoh.Sample) -> None:
+        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        with self._cond:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._members.add(name)
+                self._leaving.discard(name)
+                self._vanished.pop(name, None)
+            else:
+                was_member = name in self._members
+                self._members.discard(name)
+                if name in self._leaving:
+                    self._leaving.discard(name)
+                elif was_member:
+                    # The token's DELETE may overtake the participant's last LEAVE put
+                    # (declarations travel at a higher priority): decide after a grace period.
+                    self._vanished[name] = time.monotonic()
+            self._cond.notify_all()
+
+    def _on_ack(self, sample: zenoh.Sample) -> None:
+        try:
+            run_id, k, flags = _ACK.unpack(sample.payload.to_bytes())
+        except struct.error:
+            return
+        if run_id != self.run_id and not flags & _FLAG_LEAVE:
+            return
+        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        with self._cond:
+            if flags & _FLAG_LEAVE:
+                if self._vanished.pop(name, None) is None:
+                    self._leaving.add(name)
+                self._members.discard(name)
+                self._required.discard(name)
+            elif k == self._pending_k and bool(flags & _FLAG_DRAINED) == self._draining:
+                self._acked.add(name)
+            self._cond.notify_all()
+
+    # -- public API -------------------------------------------------------------------------
+
+    @property
+    def participants(self) -> frozenset[str]:
+        """Names registered right now."""
+        with self._cond:
+            return frozenset(self._members)
+
+    @property
+    def tick_index(self) -> int:
+        """Index of the last fully acknowledged tick (-1 before the first)."""
+        return self._next_k - 1 if self._pending_k is None else self._pending_k - 1
+
+    @property
+    def wall_start_monotonic(self) -> float | None:
+        """time.monotonic() when tick 0 was published (None before): the pacing origin."""
+        return self._wall0
+
+    def sim_time(self) -> float:
+        """Sim time of the last fully acknowledged tick (s); 0 before the first."""
+        return max(self.tick_index, 0) * self.quantum_s
+
+    def wait_for_participants(self, timeout_s: float | None = None) -> frozenset[str]:
+        """Block until the expected participants registered; returns the registered names."""
+        timeout = self.start_timeout_s if timeout_s is None else timeout_s
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            self._wait_until(
+                self._start_condition,
+                deadline,
+                lambda: (
+                    f"lockstep start: {len(self._members)} of {self._expected_n} participants "
+                    f"registered after {timeout:.1f} s"
+                    + (f"; missing {sorted(self._expected_names - self._members)}"
+                       if self._expected_names - self._members else "")
+                    + f"; registered {sorted(self._members)}"
+                ),
+            )
+            self._lost.clear()
+            self._started = True
+            return frozenset(self._members)
+
+    def step(self) -> float:
+        """Publish the next tick, wait for all acks of it; returns its sim time (s)."""
+        if self._closed:
+            raise LockstepError("master is closed")
+        if not self._started:
+            self.wait_for_participants()
+        if self._pending_k is None:
+            self._publish_next()
+        k = self._pending_k
+        assert k is not None
+        deadline = time.monotonic() + self.ack_timeout_s
+        with self._cond:
+            if self._draining:
+                self._wait_acks(k, deadline, "drained")
+                self._draining = False
+                self._acked = set()
+                self._phase_msg = _TICK.pack(self.run_id, k, k * self.quantum_s, _FLAG_SEND)
+                self._put_unlocked(self._phase_msg)
+            self._wait_acks(k, deadline, "ack")
+            self._pending_k = None
+        now = time.monotonic()
+        assert self._wall0 is not None
+        self._ticks_done += 1
+        self._wall_last = now - self._wall0
+        self._rt_sum_s += now - self._t_publish
+        return k * self.quantum_s
+
+    def run_until(self, t_end_s: float) -> LockstepStats:
+        """Step until the last acknowledged tick's sim time reaches ``t_end_s``; returns stats."""
+        k_end = math.ceil(t_end_s / self.quantum_s - 1e-9)
+        while self.tick_index < k_end:
+            self.step()
+        return self.stats()
+
+    def stats(self) -> LockstepStats:
+        """Counters so far."""
+        ticks = self._ticks_done
+        sim = max(self.tick_index, 0) * self.quantum_s
+        wall = self._wall_last
+        return LockstepStats(
+            ticks=ticks,
+            sim_time_s=sim,
+            wall_time_s=wall,
+            achieved_speedup=(sim / wall) if wall > 0 else math.inf,
+            behind_ticks=self._behind,
+            max_lag_s=self._max_lag_s,
+            mean_round_trip_s=(self._rt_sum_s / ticks) if ticks else 0.0,
+            resent_messages=self._resent,
+        )
+
+    def stop(self) -> None:
+        """Tell participants the run is over (their wait_tick raises ClockStopped)."""
+        if self._closed:
+            return
+        self._tick_pub.put(_TICK.pack(self.run_id, self._next_k, self._next_k * self.quantum_s,
+                                      _FLAG_STOP))
+
+    def close(self) -> None:
+        """Undeclare the master's entities (participants see MasterLost). Does not call stop()."""
+        if self._closed:
+            return
+        self._closed = True
+        undeclare_all((self._token, self._member_sub, self._ack_sub, self._tick_pub))
+
+    def __enter__(self) -> LockstepMaster:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    # -- internals --------------------------------------------------------------------------
+
+    def _start_condition(self) -> bool:
+        if self._expected_names:
+            return self._expected_names <= self._members
+        return len(self._members) >= self._expected_n
+
+    def _put_unlocked(self, msg: bytes) -> None:
+        """Publish with the condition released, so receive callbacks never wait on a put."""
+        self._cond.release()
+        try:
+            self._tick_pub.put(msg)
+        finally:
+            self._cond.acquire()
+
+    def _wait_acks(self, k: int, deadline: float, what: str) -> None:
+        """Wait (condition held) until every required participant acked phase ``what`` of k;
+        re-publish the phase message with backoff meanwhile (see RESEND_INITIAL_S)."""
+        self._wait_until(
+            lambda: self._required <= self._acked,
+            deadline,
+            lambda: (
+                f"tick {k} (t={k * self.quantum_s:.3f} s): no {what} from "
+                f"{sorted(self._required - self._acked)} within {self.ack_timeout_s:.1f} s"
+            ),
+            tick=k,
+            resend=self._phase_msg,
+        )
+
+    def _wait_until(
+        self,
+        ready: Callable[[], bool],
+        deadline: float,
+        timeout_message: Callable[[], str],
+        tick: int | None = None,
+        resend: bytes | None = None,
+    ) -> None:
+        """Wait on the condition (held) until ``ready()``; lost participants are handled first
+        while a ``tick`` is outstanding; ``resend`` is re-published with backoff."""
+        resend_every = RESEND_INITIAL_S
+        next_resend = time.monotonic() + resend_every
+        while True:
+            now = time.monotonic()
+            if resend is not None and now >= next_resend and not ready():
+                self._resent += 1
+                self._put_unlocked(resend)
+                resend_every = min(2.0 * resend_every, RESEND_MAX_S)
+                next_resend = now + resend_every
+            for name, t_gone in list(self._vanished.items()):
+                if now - t_gone >= LEAVE_GRACE_S:
+                    del self._vanished[name]
+                    self._required.discard(name)
+                    self._lost.append(name)
+            if tick is not None:
+                self._handle_lost(tick)
+            if ready():
+                return
+            left = deadline - now
+            if left <= 0:
+                raise LockstepTimeout(timeout_message())
+            if self._vanished:
+                left = min(left, LEAVE_GRACE_S - (now - min(self._vanished.values())) + 1e-3)
+            if resend is not None:
+                left = min(left, next_resend - now)
+            self._cond.wait(max(left, 0.0))
+
+    def _handle_lost(self, k: int) -> None:
+        """Called with the condition held."""
+        while self._lost:
+            name = self._lost.popleft()
+            if self.on_participant_lost is None:
+                raise ParticipantLost(name, k)
+            self._cond.release()
+            try:
+                self.on_participant_lost(name, k)
+            finally:
+                self._cond.acquire()
+
+    def _publish_next(self) -> None:
+        k = self._next_k
+        t_k = k * self.quantum_s
+        if self._wall0 is None:
+            self._wall0 = time.monotonic()
+        elif self.speedup is not None:
+            due = self._wall0 + t_k / self.speedup
+            now = time.monotonic()
+            if now < due:
+                time.sleep(due - now)
+            else:
+                lag = now - due
+                self._max_lag_s = max(self._max_lag_s, lag)
+                # One quantum of slack: a tick is "behind" only if it misses its slot entirely.
+                if lag > self.quantum_s / self.speedup:
+                    self._behind += 1
+                    if self.on_behind is not None:
+                        self.on_behind(lag)
+                    if now - self._last_behind_log > 5.0:
+                        self._last_behind_log = now
+                        log.warning(
+                            "lockstep behind schedule by %.3f s at t=%.2f s (speedup %.1f asked)",
+                            lag, t_k, self.speedup,
+                        )
+        with self._cond:
+            self._required = set(self._members)
+            self._acked = set()
+            self._pending_k = k
+            self._draining = self.two_phase
+            self._next_k = k + 1
+        self._t_publish = time.monotonic()
+        self._phase_msg = _TICK.pack(self.run_id, k, t_k, _FLAG_TWO_PHASE if self.two_phase else 0)
+        self._tick_pub.put(self._phase_msg)
+
+
+class LockstepClock:
+    """A participant's sim clock, driven by a LockstepMaster (implements airship_common.clock.Clock).
+
+    Loop: ``t = wait_tick()``; read inputs (drain sockets, take bus samples); ``drained()``;
+    compute and send outputs up to t; ``ack()``. With a two-phase master (the default),
+    ``drained()`` blocks until every participant has read its inputs, so nothing sent for tick k
+    can be read by a peer still collecting its inputs for tick k; with a one-phase master it
+    returns at once. ``ack()`` calls ``drained()`` itself if it was not called.
+
+    ``name`` must be unique in the swarm (e.g. ``sitl-3``, ``autopilot-3``). Registration happens
+    in the constructor; ``close()`` leaves cleanly (the master stops waiting for this
+    participant without treating it as lost).
+    """
+
+    def __init__(self, bus: SwarmBus, name: str, *, t0_s: float = 0.0):
+        self.bus = bus
+        self.name = _check_name(name)
+        self._cond = threading.Condition()
+        self._pending: deque[tuple[int, int, float, int]] = deque()
+        self._t_s = float(t0_s)
+        self._k: int | None = None
+        self._run_id: int | None = None
+        self._acked = True
+        self._drained = True
+        self._master_seen = False
+        self._master_lost = False
+        self._stopped = False
+        self._closed = False
+        self.ticks_seen = 0
+        """Ticks returned by wait_tick."""
+        self.gaps = 0
+        """Times a tick index was skipped (only expected when joining a run already going)."""
+
+        s = bus.session
+        self._ack_pub = s.declare_publisher(clock_key(bus.swarm_id, "ack", self.name), **QOS)
+        self._tick_sub = s.declare_subscriber(
+            clock_key(bus.swarm_id, "tick"),
+            zenoh.handlers.Callback(self._on_tick, indirect=False),
+        )
+        self._master_sub = s.liveliness().declare_subscriber(
+            clock_key(bus.swarm_id, "master"),
+            zenoh.handlers.Callback(self._on_master, indirect=False),
+            history=True,
+        )
+        # Declared last: once the master sees the token, our tick subscription is in place
+        # at the router (same link, declared before).
+        self._token = s.liveliness().declare_token(clock_key(bus.swarm_id, "member", self.name))
+
+    def _on_tick(self, sample: zenoh.Sample) -> None:
+        try:
+            tick = _TICK.unpack(sample.payload.to_bytes())
+        except struct.error:
+            return
+        with self._cond:
+            self._pending.append(tick)
+            self._cond.notify_all()
+
+    def _on_master(self, sample: zenoh.Sample) -> None:
+        with self._cond:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._master_seen = True
+                self._master_lost = False
+            elif self._master_seen:
+                self._master_lost = True
+            self._cond.notify_all()
+
+    def now(self) -> float:
+        """Sim time (s) of the latest tick returned by wait_tick (t0_s before the first)."""
+        return self._t_s
+
+    @property
+    def tick_index(self) -> int | None:
+        """Index of the current tick (None before the first)."""
+        return self._k
+
+    def wait_tick(self, timeout_s: float | None = None) -> float:
+        """Block until the next tick; return its sim time (s).
+
+        Raises LockstepError if the previous tick was not acked, LockstepTimeout after
+        ``timeout_s`` (None: wait forever), MasterLost if the master vanished, ClockStopped
+        when the master ended the run.
+        """
+        if not self._acked:
+            raise LockstepError(f"{self.name}: ack() tick {self._k} before waiting for the next")
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            run_id, k, t_k, flags = self._next_message(deadline, timeout_s, "tick")
+            is_current = run_id == self._run_id and k == self._k
+            if is_current:
+                self._send_ack(0)  # a copy of the tick we acked: our ack may have been lost
+                continue
+            if flags & _FLAG_SEND:
+                continue  # phase B of a tick whose phase A came before we joined: not ours
+            if run_id == self._run_id and self._k is not None and k < self._k:
+                continue  # a late copy of an older tick
+            break
+        if run_id != self._run_id:
+            self._run_id = run_id
+        elif self._k is not None and k != self._k + 1:
+            self.gaps += 1
+        self._k = k
+        self._t_s = t_k
+        self._acked = False
+        self._drained = not flags & _FLAG_TWO_PHASE
+        self.ticks_seen += 1
+        return t_k
+
+    def drained(self, timeout_s: float | None = None) -> None:
+        """Report that this tick's inputs are read; block until sending is safe (two-phase)."""
+        if self._acked or self._k is None or self._run_id is None:
+            raise LockstepError(f"{self.name}: drained() outside a tick")
+        if self._drained:
+            return
+        self._send_ack(_FLAG_DRAINED)
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while True:
+            run_id, k, _t, flags = self._next_message(deadline, timeout_s, "send phase")
+            if run_id == self._run_id and k == self._k:
+                if flags & _FLAG_SEND:
+                    break
+                self._send_ack(_FLAG_DRAINED)  # a copy of phase A: our drained may be lost
+        self._drained = True
+
+    def ack(self) -> None:
+        """Acknowledge the current tick; send everything meant for this tick before calling."""
+        if self._acked or self._k is None or self._run_id is None:
+            raise LockstepError(f"{self.name}: no tick to ack")
+        if not self._drained:
+            self.drained()
+        self._acked = True
+        self._send_ack(0)
+
+    def _send_ack(self, flags: int) -> None:
+        assert self._run_id is not None and self._k is not None
+        self._ack_pub.put(_ACK.pack(self._run_id, self._k, flags))
+
+    def _next_message(
+        self, deadline: float | None, timeout_s: float | None, what: str
+    ) -> tuple[int, int, float, int]:
+        with self._cond:
+            while not self._pending:
+                if self._stopped:
+                    raise ClockStopped(f"{self.name}: the lockstep run is over")
+                if self._master_lost:
+                    raise MasterLost(f"{self.name}: lockstep master vanished at tick {self._k}")
+                if self._closed:
+                    raise LockstepError(f"{self.name}: clock is closed")
+                if deadline is None:
+                    self._cond.wait(0.5)
+                    continue
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise LockstepTimeout(
+                        f"{self.name}: no {what} within {timeout_s:.1f} s (tick {self._k})"
+                    )
+                self._cond.wait(left)
+            msg = self._pending.popleft()
+        if msg[3] & _FLAG_STOP:
+            self._stopped = True
+            raise ClockStopped(f"{self.name}: the lockstep run is over")
+        return msg
+
+    def close(self) -> None:
+        """Leave the run cleanly and undeclare everything."""
+        if self._closed:
+            return
+        with self._cond:
+            self._closed = True
+            self._cond.notify_all()
+        try:
+            # The master accepts a leave whatever its run id (we may not have seen a tick yet).
+            self._ack_pub.put(_ACK.pack(self._run_id or 0, -1, _FLAG_LEAVE))
+        except zenoh.ZError:
+            pass
+        undeclare_all((self._token, self._master_sub, self._tick_sub, self._ack_pub))
+
+    def __enter__(self) -> LockstepClock:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+
+class FreeRunningClock:
+    """Ticks every ``quantum_s`` of sim time paced against wall time x ``speedup``; no master.
+
+    For a single process flying alone in real time (or a fixed speed-up). Same loop as with a
+    LockstepClock; ``ack`` does nothing. If the work overruns, ``wait_tick`` returns the latest
+    tick that is already due (skipping the missed ones, counted in ``overruns``) so sim time keeps
+    following wall time.
+    """
+
+    def __init__(self, quantum_s: float, speedup: float = 1.0, t0_s: float = 0.0):
+        if not quantum_s > 0.0:
+            raise ValueError(f"quantum_s must be positive, got {quantum_s}")
+        self.quantum_s = float(quantum_s)
+        self._wall = WallClock(speedup=speedup, t0_s=t0_s)
+        self._t0_s = float(t0_s)
+        self._k = -1
+        self._t_s = float(t0_s)
+        self.overruns = 0
+        """Ticks skipped because the work took longer than a quantum."""
+
+    def now(self) -> float:
+        """Sim time (s) of the latest tick returned by wait_tick (t0_s before the first)."""
+        return self._t_s
+
+    def wait_tick(self, timeout_s: float | None = None) -> float:
+        """Sleep until the next tick is due; return its sim time (s). ``timeout_s`` is unused
+        (the next tick is always at most one quantum / speedup away)."""
+        due_k = math.floor((self._wall.now() - self._t0_s) / self.quantum_s + 1e-9)
+        if due_k > self._k + 1:
+            self.overruns += due_k - (self._k + 1)
+            k = due_k
+        else:
+            k = self._k + 1
+            wait_s = (self._t0_s + k * self.quantum_s - self._wall.now()) / self._wall.speedup
+            if wait_s > 0:
+                time.sleep(wait_s)
+        self._k = k
+        self._t_s = self._t0_s + k * self.quantum_s
+        return self._t_s
+
+    def ack(self) -> None:
+        """Nothing to acknowledge without a master."""
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+def drain_datagrams(sock: socket.socket, max_bytes: int = 65535) -> list[tuple[bytes, object]]:
+    """Read every datagram queued on ``sock`` right now without blocking: [(data, addr), ...].
+
+    Call at tick start, after wait_tick: with the ordering argument this yields exactly what
+    peers sent before acknowledging the previous tick.
+    """
+    out: list[tuple[bytes, object]] = []
+    while True:
+        try:
+            out.append(sock.recvfrom(max_bytes, socket.MSG_DONTWAIT))
+        except (BlockingIOError, InterruptedError):
+            return out
