@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as _mav
 
-from airship_common.mavlink_ids import MAV_CMD_FORMATION_SWITCH
+from airship_common.mavlink_ids import GCS_SYSTEM_ID, MAV_CMD_FORMATION_SWITCH
 from airship_common.tlog import (
     MSG_MISSION_CURRENT,
     MSG_MISSION_ITEM_REACHED,
@@ -719,7 +719,7 @@ def _criteria(
             "m",
             "<=",
             f"horizontal distance of airship {lead.lead_id} at its last sample to the final "
-            f"waypoint (N {lead.target_ned_m[0]:.1f}, E {lead.target_ned_m[1]:.1f})",
+            f"waypoint (N {lead.target_ned_m[0] + 0.0:.1f}, E {lead.target_ned_m[1] + 0.0:.1f})",
         )
     )
 
@@ -787,9 +787,10 @@ def analyse(scenario: Scenario, logs: Mapping[int, FlightLog]) -> Report:
         elif n and tr is not None and tr.max_gap_s > 2.0:
             warnings.append(f"airship {aid}: position samples up to {tr.max_gap_s:.2f} s apart "
                             "(sim time); errors between samples are interpolated")
-        if log is not None and log.other_sysids:
-            warnings.append(f"{log.path.name}: messages of other system ids {list(log.other_sysids)}"
-                            " ignored")
+        foreign = [i for i in (log.other_sysids if log is not None else ()) if i != GCS_SYSTEM_ID]
+        if foreign and log is not None:
+            # The GCS's own frames (sysid 255) are recorded too, as received; anything else is odd.
+            warnings.append(f"{log.path.name}: messages of other system ids {foreign} ignored")
 
     lead_log = logs.get(scenario.lead_id)
     if lead_log is None:

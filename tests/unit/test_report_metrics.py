@@ -515,11 +515,11 @@ def faulty(fig7: Scenario, tmp_path_factory):
     enc = encode_tlogs(fig7, fl, mission_events(fig7, plan.t_start, plan.nav_times, True,
                                                 seq_offset=1))
     write_tlogs(enc, d / "tlogs")
-    return fl, analyse(fig7, load_flight_logs(fig7, d / "tlogs")), faults
+    return fl, analyse(fig7, load_flight_logs(fig7, d / "tlogs")), faults, d
 
 
 def test_faults_fail_the_named_criteria(fig7: Scenario, faulty) -> None:
-    fl, rep, faults = faulty
+    fl, rep, faults, _ = faulty
     assert rep.mission.seq_offset == 1
     assert [s.formation_name for s in rep.segments] == ["line", "column", "v", "oblique_stepped"]
     assert not rep.passed
@@ -538,8 +538,20 @@ def test_faults_fail_the_named_criteria(fig7: Scenario, faulty) -> None:
     assert "segment 0" not in bear.detail.split("exceeded by")[1]
 
 
+def test_command_line_exit_status(faulty, tmp_path: Path, capsys) -> None:
+    from airship_swarm.report.__main__ import main
+
+    _, _, _, d = faulty
+    assert main([str(FIG7), str(d / "tlogs"), str(tmp_path), "--no-plots"]) == 1
+    out = capsys.readouterr().out
+    assert "FAIL min_separation" in out and "PASS lead_target" in out
+    doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert doc["passed"] is False and "min_separation" in doc["failed"]
+    assert not (tmp_path / "plan.png").exists()
+
+
 def test_episode_inside_settle_allowance_moves_settling_time_only(fig7: Scenario, faulty) -> None:
-    fl, rep, faults = faulty
+    fl, rep, faults, _ = faulty
     a2 = {f.follower_id: f for f in rep.segments[0].followers}[2]
     want = expected_settling(fig7, fl, 0, 2, faults)
     assert want == pytest.approx(40.0 + 6.0 * 0.5)  # the 10 deg peak falls to 5 deg halfway
