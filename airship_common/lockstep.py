@@ -7,17 +7,21 @@ registered participant acknowledged tick k. Each participant process runs::
     clock = LockstepClock(bus, "sitl-3")
     while True:
         t = clock.wait_tick()     # blocks until the next tick; t is its sim time (s)
-        drain_sockets()           # everything peers sent before their acks is already queued
+        read_inputs()             # drain UDP sockets, take bus samples: all that peers sent in
+                                  # tick k-1 is queued, nothing of tick k yet
+        clock.drained()           # two-phase barrier: wait until every participant has read
         do_work_up_to(t)          # integrate, run control, send MAVLink (UDP/Zenoh) ...
         clock.ack()               # ... and only then acknowledge
 
 Determinism (same scenario + seed = same flight) follows from the ordering argument in
 docs/transport.md: whatever a participant sends before its ack is already queued at its receiver
-when the next tick arrives there, so every participant sees the same inputs at every tick no
-matter how the OS schedules the processes.
+when the next tick arrives there, and with the ``drained()`` barrier (two-phase ticks, the
+default) nothing a peer sends for tick k can be read while inputs for tick k are collected.
+``LockstepMaster(two_phase=False)`` halves the per-tick overhead for participants that do not
+exchange messages with each other (or that tag them with the sim time and hold back early ones).
 
 Free-running (one process, no master): ``FreeRunningClock`` offers the same
-``wait_tick``/``ack``/``now`` API, pacing ticks against the wall clock (airship_common.clock.WallClock).
+``wait_tick``/``drained``/``ack``/``now`` API, pacing ticks against the wall clock (airship_common.clock.WallClock).
 
 Keys (under ``airswarm/<swarm>/clock/``): ``tick`` (master -> all), ``ack/<name>`` (participant ->
 master), ``member/<name>`` (participant liveliness token), ``master`` (master liveliness token).
@@ -103,6 +107,10 @@ class TickSource(Protocol):
 
     def wait_tick(self, timeout_s: float | None = None) -> float:
         """Block until the next tick; return its sim time (s)."""
+        ...
+
+    def drained(self, timeout_s: float | None = None) -> None:
+        """Report that this tick's inputs are read; return when sending is safe."""
         ...
 
     def ack(self) -> None:
@@ -515,7 +523,7 @@ class LockstepClock:
         self._acked = True
         self._drained = True
         self._master_seen = False
-        self._master_lost = False
+        self._master_lost_at: float | None = None
         self._stopped = False
         self._closed = False
         self.ticks_seen = 0
@@ -551,9 +559,9 @@ class LockstepClock:
         with self._cond:
             if sample.kind == zenoh.SampleKind.PUT:
                 self._master_seen = True
-                self._master_lost = False
+                self._master_lost_at = None
             elif self._master_seen:
-                self._master_lost = True
+                self._master_lost_at = time.monotonic()
             self._cond.notify_all()
 
     def now(self) -> float:
@@ -633,19 +641,21 @@ class LockstepClock:
             while not self._pending:
                 if self._stopped:
                     raise ClockStopped(f"{self.name}: the lockstep run is over")
-                if self._master_lost:
+                now = time.monotonic()
+                # The master's token DELETE can overtake its last tick (e.g. the stop):
+                # give queued data the same grace the master gives a participant's LEAVE.
+                if self._master_lost_at is not None and now - self._master_lost_at >= LEAVE_GRACE_S:
                     raise MasterLost(f"{self.name}: lockstep master vanished at tick {self._k}")
                 if self._closed:
                     raise LockstepError(f"{self.name}: clock is closed")
-                if deadline is None:
-                    self._cond.wait(0.5)
-                    continue
-                left = deadline - time.monotonic()
-                if left <= 0:
+                left = 0.5 if deadline is None else deadline - now
+                if deadline is not None and left <= 0:
                     raise LockstepTimeout(
                         f"{self.name}: no {what} within {timeout_s:.1f} s (tick {self._k})"
                     )
-                self._cond.wait(left)
+                if self._master_lost_at is not None:
+                    left = min(left, LEAVE_GRACE_S - (now - self._master_lost_at) + 1e-3)
+                self._cond.wait(max(left, 0.0))
             msg = self._pending.popleft()
         if msg[3] & _FLAG_STOP:
             self._stopped = True
@@ -712,6 +722,9 @@ class FreeRunningClock:
         self._k = k
         self._t_s = self._t0_s + k * self.quantum_s
         return self._t_s
+
+    def drained(self, timeout_s: float | None = None) -> None:
+        """Nothing to wait for without a master."""
 
     def ack(self) -> None:
         """Nothing to acknowledge without a master."""
