@@ -158,8 +158,9 @@ class MissionEvent:
 
 @dataclass(frozen=True)
 class MissionTimeline:
-    """The lead's mission in sim time. start_s: first MISSION_CURRENT with state ACTIVE (or the
-    lead's first sample, start_source says which). end_s: mission completed (last item reached,
+    """The lead's mission in sim time. start_s: the earlier of the first MISSION_CURRENT with
+    state ACTIVE and the first MISSION_ITEM_REACHED (else the lead's first sample; start_source
+    says which). end_s: mission completed (last item reached,
     "mission complete" or MISSION_CURRENT state COMPLETE), None if never. seq_offset: FC seq minus
     the index in scenario.mission_plan().items (1 when the FC counts home as seq 0)."""
 
@@ -368,12 +369,19 @@ def _timeline(scenario: Scenario, lead: FlightLog, warnings: list[str]) -> Missi
             elif _COMPLETE_TEXT.search(text) and end_s is None:
                 end_s = ev.t_s
     first_t = float(lead.track.t_s[0]) if len(lead.track) else 0.0
+    # MISSION_CURRENT is streamed at a wall rate, so at a high speedup its ACTIVE state can lag
+    # the start by many sim seconds; the first item reached (a leading do-item is reached at the
+    # very first mission step) may tell the start earlier.
+    first_reached = min(reached.values()) if reached else None
     source = "MISSION_CURRENT"
+    if first_reached is not None and (start_s is None or first_reached < start_s):
+        start_s = first_reached
+        source = "MISSION_ITEM_REACHED"
     if start_s is None:
-        start_s = min([first_t, *reached.values()]) if reached else first_t
+        start_s = first_t
         source = "first sample"
-        warnings.append("no MISSION_CURRENT with state ACTIVE in the lead's tlog: segment 0 starts "
-                        "at the lead's first sample")
+        warnings.append("no mission start in the lead's tlog (no MISSION_CURRENT with state "
+                        "ACTIVE, no MISSION_ITEM_REACHED): segment 0 starts at its first sample")
     events.append(MissionEvent("start", start_s))
     switches: list[MissionEvent] = []
     for seq, t in sorted(reached.items(), key=lambda kv: kv[1]):
@@ -650,7 +658,9 @@ def _criteria(
     never = [
         i
         for i in expected
-        if not any(f.judged.samples for seg in segments for f in seg.followers if f.follower_id == i)
+        if not any(
+            f.judged.samples for seg in segments for f in seg.followers if f.follower_id == i
+        )
     ]
     for name, key, unit, limit, ok_attr in (
         ("distance_error", "max_distance_pct", "% of l_d", s.distance_error_max_pct, "distance_ok"),

@@ -32,7 +32,7 @@ from airship_swarm.scenario import ObstacleSpec, Scenario, load_scenario
 REPO = Path(__file__).resolve().parents[2]
 FIG7 = REPO / "configs" / "scenarios" / "paper_fig7.yaml"
 FIG8 = REPO / "configs" / "scenarios" / "paper_fig8.yaml"
-DT = 0.25  # s of sim time between telemetry samples
+DT = 0.5  # s of sim time between telemetry samples
 TAU = 10.0  # s, time constant of the built-in error decay
 WALL0_US = 1_800_000_000_000_000
 SPEEDUP = 7.0  # wall time runs 7x slower than sim time in these logs
@@ -43,7 +43,8 @@ LeadFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
 
 @dataclass
 class Bump:
-    """A triangular error episode: kind 'l' (m), 'b' (rad) or 'h' (m), peak amp at tc, half-width w."""
+    """A triangular error episode: kind 'l' (m), 'b' (rad) or 'h' (m), peak amp at tc,
+    half-width w."""
 
     follower: int
     kind: str
@@ -169,6 +170,7 @@ class Plan:
     nav_times: list[float]
     speed: float
     stop_n: float
+    h_up: float
 
     @property
     def switches(self) -> list[float]:
@@ -187,7 +189,8 @@ def fig7_plan(scn: Scenario) -> Plan:
     speed = scn.mission.cruise_speed_mps
     wps = [it.local_neu(scn.origin.geo)[0] for it in scn.mission_plan().items if it.command == 16]
     d_stop = scn.formation_matrices[0][scn.lead_id].d_stop_m
-    return Plan(T0, [T0 + (n - acc) / speed + 0.03 for n in wps], speed, wps[-1] - d_stop)
+    h_up = scn.formation_matrices[0][scn.lead_id].h_form_up_m
+    return Plan(T0, [T0 + (n - acc) / speed + 0.03 for n in wps], speed, wps[-1] - d_stop, h_up)
 
 
 def fig7_lead(plan: Plan) -> LeadFn:
@@ -198,7 +201,7 @@ def fig7_lead(plan: Plan) -> LeadFn:
     def lead(t: np.ndarray):
         n = np.clip(plan.speed * (t - plan.t_start), 0.0, plan.stop_n)
         psi = math.radians(15.0) * np.clip((t - plan.switches[-1] - 12.0) / 20.0, 0.0, 1.0)
-        return n, np.zeros_like(t), np.full_like(t, 40.0), psi
+        return n, np.zeros_like(t), np.full_like(t, plan.h_up), psi
 
     return lead
 
@@ -592,9 +595,10 @@ def test_cut_logs_and_missing_airship(fig7: Scenario, good, tmp_path: Path) -> N
 # ------------------------------------------------------------------------------------------------
 
 
-def _unicycle_lead(waypoints, t0: float, speed: float = 2.5, rate_deg: float = 4.0) -> LeadFn:
+def _unicycle_lead(waypoints, t0: float, h_up: float, speed: float = 2.5,
+                   rate_deg: float = 4.0) -> LeadFn:
     """A kinematic lead that turns at a bounded rate towards each waypoint in turn."""
-    h = 0.01
+    h = 0.05
     ts, ns, es, ps = [0.0], [0.0], [0.0], [0.0]
     n = e = psi = 0.0
     t = t0
@@ -619,7 +623,8 @@ def _unicycle_lead(waypoints, t0: float, speed: float = 2.5, rate_deg: float = 4
 
     def lead(t: np.ndarray):
         tt = np.asarray(t, float)
-        return np.interp(tt, T, N), np.interp(tt, T, E), np.full(tt.shape, 30.0), np.interp(tt, T, PS)
+        h = np.full(tt.shape, h_up)
+        return np.interp(tt, T, N), np.interp(tt, T, E), h, np.interp(tt, T, PS)
 
     lead.t_arrive = float(T[-1])  # type: ignore[attr-defined]
     return lead
@@ -635,7 +640,9 @@ def _fig8_flight(fig8: Scenario, bumps: list[Bump], out: Path | None):
     tn, te, _ = fig8.final_target_ned_m()
     d_stop = fig8.formation_matrices[0][fig8.lead_id].d_stop_m
     lead = _unicycle_lead([(60.0, ob.east_m - 65.0), (ob.north_m + 200.0, ob.east_m - 65.0),
-                           (tn - d_stop, te)], t0=1.0)
+                           (tn - d_stop, te)], t0=1.0,
+                          h_up=fig8.formation_matrices[0][fig8.lead_id].h_form_up_m,
+                          speed=fig8.mission.cruise_speed_mps)
     t_end = lead.t_arrive - 5.0  # the FC reports arrival within the acceptance radius
     fl = synth_flight(fig8, lead, 1.0, [(0, 1.0)], t_end, t_end + 4.0, bumps)
     if out is None:
@@ -707,3 +714,28 @@ def test_cylinder_clearance_geometry() -> None:
     ])
     assert np.allclose(cylinder_clearance_m(tall, p), [5.0, -6.0, -6.0, -6.0, 3.0])
     assert np.allclose(cylinder_clearance_m(low, p), [5.0, -6.0, -1.0, 6.0, 5.0])
+
+
+def test_mission_start_from_first_item_when_mission_current_lags(fig7: Scenario, good) -> None:
+    """At a high speedup the streamed MISSION_CURRENT shows ACTIVE late; the leading
+    DO_CHANGE_SPEED item reached at the first mission step gives the start."""
+    import dataclasses
+
+    from airship_common.tlog import TimedEvent
+
+    _, _, d, _, plan = good
+    logs = load_flight_logs(fig7, d / "tlogs")
+    lead = logs[fig7.lead_id]
+    A = mav.MISSION_STATE_ACTIVE
+    events = []
+    for ev in lead.events:
+        late = (ev.msg.get_type() == "MISSION_CURRENT" and ev.msg.mission_state == A
+                and ev.t_s < plan.t_start + 25.0)
+        events.append(dataclasses.replace(ev, t_s=plan.t_start + 25.0) if late else ev)
+    assert any(isinstance(e, TimedEvent) and e.t_s == plan.t_start + 25.0 for e in events)
+    logs[fig7.lead_id] = dataclasses.replace(lead, events=tuple(sorted(events,
+                                                                        key=lambda e: e.t_s)))
+    rep = analyse(fig7, logs)
+    assert rep.mission.start_source == "MISSION_ITEM_REACHED"
+    assert rep.mission.start_s == pytest.approx(plan.t_start, abs=0.02)
+    assert rep.segments[0].t_start_s == pytest.approx(plan.t_start, abs=0.02)
