@@ -271,6 +271,8 @@ class LockstepMaster:
                 self._required.discard(name)
             elif k == self._pending_k and bool(flags & _FLAG_DRAINED) == self._draining:
                 self._acked.add(name)
+                if not self._required <= self._acked:
+                    return  # wake the stepping thread once, at the last ack
             self._cond.notify_all()
 
     # -- public API -------------------------------------------------------------------------

@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import json
+import random
 import re
 import socket
 from collections.abc import Iterator, Sequence
@@ -24,6 +25,8 @@ from typing import Any
 
 import zenoh
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from airship_common.bus import StateStore
 
 DEFAULT_ROUTER_ENDPOINT = "tcp/127.0.0.1:7447"
 DEFAULT_LEASE_MS = 2000
@@ -241,8 +244,6 @@ def open_router(
     state_store = None
     try:
         if store:
-            from airship_common.bus import StateStore
-
             state_store = StateStore(session)
         yield session
     finally:
@@ -277,8 +278,6 @@ def free_tcp_port(lo: int = 25000, hi: int = 25999, host: str = "127.0.0.1") -> 
     Zenoh cannot report the port it picked for ``:0`` (notes/zenoh.md P7), so callers pick one
     here and retry on "Address already in use".
     """
-    import random
-
     ports = list(range(lo, hi + 1))
     random.shuffle(ports)
     for port in ports:
