@@ -3,9 +3,14 @@ over one `SimulatedAirship`, with no sockets and no wall clock inside.
 
 Two injected clocks:
 - `clock` (sim time): physics steps, mission hold times, SYSTEM_TIME / time_boot_ms.
-- `link_clock` (protocol time, wall time in real-time runs): HEARTBEAT at 1 Hz, stream rates,
-  mission-transfer retries, offboard-loss and GCS-loss timeouts. These are judged by clients in
-  wall time (mavlink_clients.md). In lockstep runs pass the sim clock here as well.
+- `clock` also paces the telemetry streams and the offboard-loss timeout: a vehicle streams N
+  messages per second of *its* time, so a lockstep swarm sees the same data at any speed-up (with
+  streams in wall time, a formation module at 15x saw positions at 0.7 Hz of sim time and the
+  formations fell apart), and the setpoint stream it judges is the one its formation module
+  sends once per sim tick.
+- `link_clock` (protocol time, wall time in real-time runs): HEARTBEAT at 1 Hz, mission-transfer
+  retries and the GCS-loss timeout. These are judged against clients that live in wall time
+  (mavlink_clients.md).
 
 Use: `handle(msg, link)` for every decoded message, `advance_to(t_s)` to step physics up to sim
 time t_s and run every timer due, `drain()` for the messages to send (each addressed to one link
@@ -253,8 +258,9 @@ class FlightController:
         if ls != self._last_landed_state:
             self._last_landed_state = ls
             self.outbox.send(None, mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_UNDEFINED, ls))
+        t_sim = self.clock.now()
         for link in self.links:
-            due = self.scheduler.due(link, now)
+            due = self.scheduler.due(link, t_sim)
             if not due:
                 continue
             if frame is None:
@@ -501,7 +507,7 @@ class FlightController:
             raise Denied(Reason.NOT_ARMED, f"{what}: arm first")
 
     def _fresh_setpoint(self) -> bool:
-        return self._sp_ref is not None and self.link_clock.now() - self._sp_t <= self.params["COM_OF_LOSS_T"]
+        return self._sp_ref is not None and self.clock.now() - self._sp_t <= self.params["COM_OF_LOSS_T"]
 
     def _request_mode(self, mode: FlightMode) -> None:
         """A client asked for `mode`: check preconditions, then switch."""
@@ -827,18 +833,18 @@ class FlightController:
             self.outbox.statustext(mav.MAV_SEVERITY_WARNING, f"setpoint rejected: {e}", link)
             return
         self._sp_ref = ref
-        self._sp_t = self.link_clock.now()
+        self._sp_t = self.clock.now()
         self._sp_target_p, self._sp_target_v = tp, tv
 
     # ------------------------------------------------------------------ failsafes
     def _check_failsafes(self, now: float) -> None:
         if self.mode is FlightMode.OFFBOARD and self.armed:
-            if now - self._sp_t > self.params["COM_OF_LOSS_T"]:
+            if self.clock.now() - self._sp_t > self.params["COM_OF_LOSS_T"]:
                 act = int(self.params["COM_OBL_RC_ACT"])
                 self.counters["failsafe_offboard"] += 1
                 self._failsafe_action({3: FlightMode.RTL, 4: FlightMode.LAND}.get(act, FlightMode.HOLD),
                                       "offboard setpoints lost")
-        elif self.mode is FlightMode.OFFBOARD and now - self._sp_t > self.params["COM_OF_LOSS_T"]:
+        elif self.mode is FlightMode.OFFBOARD and self.clock.now() - self._sp_t > self.params["COM_OF_LOSS_T"]:
             self._set_mode(FlightMode.HOLD, announce="offboard setpoints lost (disarmed): HOLD")
         if self._last_gcs_hb is not None and not self._gcs_loss_fired and self.armed:
             if now - self._last_gcs_hb > self.params["COM_DL_LOSS_T"]:
