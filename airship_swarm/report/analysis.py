@@ -179,12 +179,15 @@ class MissionTimeline:
 
 @dataclass(frozen=True)
 class Separation:
-    """Smallest 3-D distance (m) between airship centres: overall and per pair, with the time."""
+    """Smallest 3-D distance (m) between airship centres: overall and per pair, with the time.
+    min_hull_gap_m: the smallest over pairs of (pair minimum - half of each hull length), a
+    conservative gap between the hulls (negative: they may have touched)."""
 
     min_m: float | None
     t_s: float | None
     ids: tuple[int, int] | None
     pairs: tuple[tuple[int, int, float, float], ...]  # (a, b, min_m, t_s)
+    min_hull_gap_m: float | None = None
 
 
 @dataclass(frozen=True)
@@ -690,7 +693,7 @@ def _criteria(
         if bad:
             detail += "; exceeded by " + "; ".join(bad)
         if never:
-            detail += f"; never judged (no settled samples): airship(s) {never}"
+            detail += f"; never judged (no samples after the settle allowance): airship(s) {never}"
         if not followers and expected:
             detail += "; no follower data"
         out.append(
@@ -840,6 +843,12 @@ def analyse(scenario: Scenario, logs: Mapping[int, FlightLog]) -> Report:
     errors = {fid: _concat_series(p) for fid, p in parts.items()}
 
     sep = _separation(tracks)
+    if sep.pairs:
+        gap = min(
+            d - _hull_half_length_m(scenario, a) - _hull_half_length_m(scenario, b)
+            for a, b, d, _ in sep.pairs
+        )
+        sep = dataclasses.replace(sep, min_hull_gap_m=gap)
     clear = _clearances(scenario, tracks)
     lead = _lead(scenario, tracks.get(scenario.lead_id), timeline)
     crits = _criteria(scenario, segments, timeline, sep, clear, lead, airships)

@@ -150,7 +150,8 @@ def plot_plan(report: Report, scenario: Scenario, path: Path, snapshot_every_s: 
         ax.set_xlabel("east (m)")
         ax.grid(True, lw=0.3, alpha=0.5)
     axes[0][0].set_ylabel("north (m)")
-    axes[0][-1].legend(loc="best", fontsize=8)
+    if axes[0][-1].get_legend_handles_labels()[0]:
+        axes[0][-1].legend(loc="best", fontsize=8)
     title = (f"{report.scenario}: plan view, snapshots every {snapshot_every_s:g} s "
              "(dashed: follower to leader)")
     if scenario.obstacles and r_near is not None:
@@ -195,7 +196,8 @@ def plot_side(report: Report, scenario: Scenario, path: Path) -> Path:
     ax.set_title(f"{report.scenario}: side view (dotted: desired altitude, leader + dh)",
                  fontsize=11)
     ax.grid(True, lw=0.3, alpha=0.5)
-    ax.legend(loc="best", fontsize=8)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -240,7 +242,8 @@ def plot_errors(report: Report, scenario: Scenario, path: Path) -> Path:
         ax.axhline(0.0, color="k", lw=0.5)
         ax.set_ylabel(label)
         ax.grid(True, lw=0.3, alpha=0.5)
-    axes[0].legend(loc="upper right", fontsize=8)
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("sim time (s)")
     fig.suptitle(f"{report.scenario}: formation errors (green: tolerance; grey: settle allowance "
                  f"{crit.settle_time_s:g} s; hatched: lead's final approach, not judged)",

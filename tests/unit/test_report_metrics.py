@@ -467,6 +467,7 @@ def test_passing_flight_passes_every_criterion(fig7: Scenario, good) -> None:
     assert rep.separation.ids == best[1]
     assert rep.separation.t_s == pytest.approx(best[2], abs=DT + 1e-6)
     assert rep.criterion("min_separation").passed and best[0] > 15.0
+    assert rep.separation.min_hull_gap_m == pytest.approx(best[0] - 10.5, abs=0.03)
 
 
 def test_metrics_json_and_plots_are_written(fig7: Scenario, good) -> None:
