@@ -152,6 +152,15 @@ def sitl_factory() -> Iterator:
     yield make
     for s in started:
         s.stop()
+        tail = []
+        while True:
+            try:
+                tail.append(s.lines.get_nowait())
+            except queue.Empty:
+                break
+        # shown by pytest only when the test failed
+        print(f"--- airship-sitl {s.sysid} (pid {s.proc.pid}, exit {s.proc.returncode}) ---")
+        print("\n".join(tail[-40:]))
 
 
 @pytest.fixture

@@ -102,7 +102,7 @@ def test_mavsdk_connect_telemetry_params_and_actions(sitl_factory) -> None:
         await act.land()
         await wait_for(lambda: _is(tel.flight_mode, FlightMode.LAND), 5)
         await wait_for(lambda: _not(tel.armed), 60)
-        assert await tel.landed_state() == LandedState.ON_GROUND
+        await wait_for(lambda: _is(tel.landed_state, LandedState.ON_GROUND), 3)
 
     run(flow, s)
 
