@@ -26,7 +26,13 @@ from matplotlib.image import imread
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from airship_common.mavlink_ids import MAV_CMD_FORMATION_SWITCH
-from airship_swarm.report import analyse, build_report, cylinder_clearance_m, load_flight_logs
+from airship_swarm.report import (
+    analyse,
+    build_report,
+    cylinder_clearance_m,
+    load_flight_logs,
+    report_to_dict,
+)
 from airship_swarm.scenario import ObstacleSpec, Scenario, load_scenario
 
 REPO = Path(__file__).resolve().parents[2]
@@ -498,7 +504,8 @@ def test_metrics_json_and_plots_are_written(fig7: Scenario, good) -> None:
 def fig7_faults(scn: Scenario) -> list[Bump]:
     """Episodes placed by the schedule: A3 closes to 10 m of A2 in the middle of the column's
     judged window; A2 8 deg off its bearing in the middle of the V's; A2 10 deg off inside the
-    line's settle allowance (40 s after the start)."""
+    line's settle allowance (40 s after the start); A3 8 deg off at the V's last sample, so it
+    ends the V unsettled."""
     plan = fig7_plan(scn)
     fl_segs = [plan.t_start] + plan.switches + [plan.t_end]
     settle = scn.success.settle_time_s
@@ -507,6 +514,7 @@ def fig7_faults(scn: Scenario) -> list[Bump]:
         Bump(3, "l", mid[1], 4.0, -20.0),
         Bump(2, "b", mid[2], 5.0, math.radians(8.0)),
         Bump(2, "b", plan.t_start + 40.0, 6.0, math.radians(10.0)),
+        Bump(3, "b", math.floor(plan.switches[2] / DT) * DT, 2.0, math.radians(8.0)),
     ]
 
 
@@ -539,6 +547,7 @@ def test_faults_fail_the_named_criteria(fig7: Scenario, faulty) -> None:
     bear = rep.criterion("bearing_error")
     assert bear.measured == pytest.approx(8.0, abs=0.05)
     assert "airship 2 in segment 2 (v)" in bear.detail
+    assert "airship 3 in segment 2 (v)" in bear.detail
     assert "segment 0" not in bear.detail.split("exceeded by")[1]
 
 
@@ -565,6 +574,13 @@ def test_episode_inside_settle_allowance_moves_settling_time_only(fig7: Scenario
     # back within tolerance after the episode, and the judged window sees the violation.
     v2 = {f.follower_id: f for f in rep.segments[2].followers}[2]
     assert not v2.bearing_ok and v2.distance_ok
+    # A3 is off at the V's last sample: never settled there; null in metrics.json.
+    v3 = {f.follower_id: f for f in rep.segments[2].followers}[3]
+    assert v3.settling_time_s is None and v3.settled_at_s is None and v3.settled.samples == 0
+    assert v3.whole.samples > 0 and not v3.bearing_ok
+    doc = report_to_dict(rep, fig7)
+    f3 = [f for f in doc["segments"][2]["followers"] if f["follower_id"] == 3][0]
+    assert f3["settling_time_s"] is None and f3["settled"]["max_bearing_deg"] is None
     assert v2.settled_at_s == pytest.approx(faults[1].tc + 5.0 * (1 - 5.0 / 8.0), abs=DT + 0.02)
 
 
