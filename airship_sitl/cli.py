@@ -99,6 +99,17 @@ def _signing_key(arg: Optional[str]) -> Optional[bytes]:
     return key
 
 
+def _warm_up(scratch) -> None:
+    """Step a scratch copy of the airship under every reference type once, so JIT compilation
+    happens before "ready" and never stalls the link loop (a stall > 0.5 s times MAVSDK out)."""
+    from airship_sitl.control.references import HeadingSpeedAltitude, Idle, PositionTarget, VelocityTarget
+
+    for ref in (Idle(), PositionTarget((20.0, 0.0, -10.0), None, None), VelocityTarget((1.0, 0.0, 0.1), 0.0, 0.0),
+                HeadingSpeedAltitude(0.1, 1.0, 10.0, 0.01, 0.0, 0.1), PositionTarget((0.0, 0.0, 0.0), None, 0.5)):
+        for _ in range(3):
+            scratch.step(ref)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s airship-sitl[%(process)d] %(message)s")
@@ -148,6 +159,7 @@ def _run(args: argparse.Namespace) -> int:
 
         wind, disturbance = build_environment(load_yaml_model(args.env, WindConfig), args.id, model.tau_max)
     airship = Airship(model, p0_ned_m=p0, yaw0_rad=yaw0, dt_s=args.dt, wind=wind, disturbance=disturbance)
+    _warm_up(Airship(model, p0_ned_m=(0.0, 0.0, -10.0), dt_s=args.dt))
     # The model's station-keeping radius scales the navigation defaults (not in vehicle_api yet).
     accept_radius_m = float(model.cfg.control.limits.accept_radius_m)
 
