@@ -69,6 +69,30 @@ class Sitl:
     lines: "queue.Queue[str]" = field(default_factory=queue.Queue)
     ready: dict = field(default_factory=dict)
     stopped: Optional[dict] = None
+    timeout_s: float = 30.0
+
+    def wait_ready(self) -> "Sitl":
+        """Block until the "ready" line (ports bound); raise with the output otherwise."""
+        deadline = time.time() + self.timeout_s
+        out = []
+        while time.time() < deadline:
+            try:
+                line = self.lines.get(timeout=0.2)
+            except queue.Empty:
+                if self.proc.poll() is not None:
+                    break
+                continue
+            out.append(line)
+            if line.startswith("{") and '"ready"' in line:
+                self.ready = json.loads(line)
+                links = self.ready["links"]
+                self.gcs_port, self.gcs_local = links["gcs"]["remote"], links["gcs"]["local"]
+                self.api_port, self.api_local = links["api"]["remote"], links["api"]["local"]
+                self.companion_port = links["companion"]["remote"]
+                self.companion_local = links["companion"]["local"]
+                return self
+        self.stop()
+        raise RuntimeError("airship-sitl did not become ready:\n" + "\n".join(out))
 
     @property
     def mavsdk_url(self) -> str:
@@ -96,7 +120,7 @@ class Sitl:
 
 def start_sitl(sysid: int = 1, *extra: str, speedup: float = 20.0, ports: Optional[list[int]] = None,
                gcs_port: Optional[int] = None, model: Path = AS800, timeout_s: float = 30.0,
-               scheme: bool = False) -> Sitl:
+               scheme: bool = False, wait: bool = True) -> Sitl:
     """Start airship-sitl and wait for its "ready" line. scheme=True: no port overrides, the
     production scheme (with whatever --port-offset is in `extra`) decides."""
     p = ports or ([0] * _BLOCK if scheme else alloc_ports())
@@ -118,26 +142,10 @@ def start_sitl(sysid: int = 1, *extra: str, speedup: float = 20.0, ports: Option
             s.lines.put(line.rstrip("\n"))
 
     threading.Thread(target=pump, daemon=True).start()
-    deadline = time.time() + timeout_s
-    out = []
-    while time.time() < deadline:
-        try:
-            line = s.lines.get(timeout=0.2)
-        except queue.Empty:
-            if proc.poll() is not None:
-                break
-            continue
-        out.append(line)
-        if line.startswith("{") and '"ready"' in line:
-            s.ready = json.loads(line)
-            links = s.ready["links"]
-            s.gcs_port, s.gcs_local = links["gcs"]["remote"], links["gcs"]["local"]
-            s.api_port, s.api_local = links["api"]["remote"], links["api"]["local"]
-            s.companion_port = links["companion"]["remote"]
-            s.companion_local = links["companion"]["local"]
-            return s
-    s.stop()
-    raise RuntimeError("airship-sitl did not become ready:\n" + "\n".join(out))
+    s.timeout_s = timeout_s
+    if wait:
+        s.wait_ready()
+    return s
 
 
 @pytest.fixture

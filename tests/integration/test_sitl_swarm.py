@@ -34,8 +34,8 @@ def sysids_heard(port: int, seconds: float) -> dict[int, int]:
 
 def test_one_gcs_listener_sees_every_airship(sitl_factory, port_block) -> None:
     gcs = port_block()[0]
-    for i in (1, 2, 3):
-        sitl_factory(i, gcs_port=gcs, speedup=1.0)
+    for s in [sitl_factory(i, gcs_port=gcs, speedup=1.0, wait=False) for i in (1, 2, 3)]:
+        s.wait_ready()
     m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs}", source_system=255, source_component=190)
     try:
         seen: set[int] = set()
@@ -74,8 +74,9 @@ def test_two_swarms_side_by_side_with_port_offset(sitl_factory) -> None:
     procs = []
     for k in (k_a, k_b):
         for i in (1, 2):
-            procs.append(sitl_factory(i, "--port-offset", str(k), scheme=True, speedup=1.0))
+            procs.append(sitl_factory(i, "--port-offset", str(k), scheme=True, speedup=1.0, wait=False))
     for s in procs:
+        s.wait_ready()
         assert s.ready["links"]["gcs"]["remote"] in (20000, 22000)
     a = sysids_heard(20000, 2.0)
     b = sysids_heard(22000, 2.0)
