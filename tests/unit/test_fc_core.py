@@ -325,3 +325,58 @@ def test_obstacle_distance_sees_other_airships() -> None:
     v.run(1.0)
     od = v.last("OBSTACLE_DISTANCE")
     assert od.distances[0] == 2500 and od.frame == mav.MAV_FRAME_BODY_FRD
+
+
+def test_manual_control_drives_speed_and_heading() -> None:
+    v = Vehicle(start_h=10.0)
+    v.cmd(400, 1)
+    assert v.cmd(176, 1, 1, 0).result == 0                       # PX4 MANUAL
+    for _ in range(100):                                          # 10 s full forward, yaw right
+        v.send(mav.MAVLink_manual_control_message(3, 1000, 0, 500, 500, 0))
+        v.run(0.1)
+    s = v.fc.state
+    assert s.v_body_mps[0] > 1.0 and s.rpy_rad[2] > 0.2
+    assert abs(s.h_up_m - 10.0) < 1.0                             # z = 500: hold altitude
+
+
+def test_attitude_target_flies_heading_and_speed_in_offboard() -> None:
+    v = Vehicle(start_h=10.0)
+    v.cmd(400, 1)
+    psi = 0.6
+    q = [math.cos(psi / 2), 0.0, 0.0, math.sin(psi / 2)]
+    att = lambda: mav.MAVLink_set_attitude_target_message(0, 3, 1, 0x07, q, 0, 0, 0, 0.5)
+    v.send(att())
+    assert v.cmd(176, 1, 6, 0).result == 0
+    for _ in range(100):
+        v.send(att())
+        v.run(0.1)
+    ref = v.fc.reference
+    assert ref.psi_rad == pytest.approx(psi) and ref.u_mps == pytest.approx(2.0) and ref.h_up_m == pytest.approx(10.0, abs=0.01)
+    assert v.fc.state.v_body_mps[0] > 1.0
+
+
+def test_takeoff_altitude_semantics_per_personality() -> None:
+    px4 = Vehicle()
+    px4.cmd(400, 1)
+    assert px4.cmd(22, *([NAN] * 6), ORIGIN.alt_m + 7.0).result == 0     # PX4: AMSL
+    assert px4.fc._takeoff_target[2] == pytest.approx(-7.0, abs=0.01)
+    ap = Vehicle(Personality.ARDUPILOT)
+    ap.cmd(400, 1)
+    assert ap.cmd(22, 0, 0, 0, 0, 0, 0, 7.0).result == 0                 # ArduPilot: relative
+    assert ap.fc._takeoff_target[2] == pytest.approx(-7.0, abs=0.01)
+    low = Vehicle()
+    low.cmd(400, 1)
+    ack = low.cmd(22, *([NAN] * 6), 15.0)                                 # 15 m AMSL: below home
+    assert ack.result == mav.MAV_RESULT_DENIED and ack.result_param2 == Reason.OUT_OF_RANGE
+
+
+def test_set_home_moves_home_and_rtl_target() -> None:
+    v = Vehicle(start_h=10.0)
+    lat, lon, _ = pymap3d.ned2geodetic(100.0, 50.0, 0.0, ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
+    assert v.cmd(179, 0, 0, 0, 0, lat, lon, ORIGIN.alt_m).result == 0
+    hp = v.last("HOME_POSITION")
+    assert hp.x == pytest.approx(100.0, abs=0.5) and hp.y == pytest.approx(50.0, abs=0.5)  # float32 lat/lon
+    v.cmd(400, 1)
+    v.cmd(20)
+    v.run(0.2)
+    assert v.fc.reference.psi_rad == pytest.approx(math.atan2(50.0, 100.0), abs=0.01)
