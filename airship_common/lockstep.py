@@ -57,9 +57,11 @@ _ACK = struct.Struct("<Qqb")
 _FLAG_STOP = 1
 _FLAG_SEND = 2  # phase B of a two-phase tick: every participant drained, sending is safe
 _FLAG_TWO_PHASE = 4  # on phase A: this tick has a phase B
+_FLAG_ROLLCALL = 8  # not a tick: every participant answers JOIN for this run
 # ack flags
 _FLAG_LEAVE = 1
 _FLAG_DRAINED = 2
+_FLAG_JOIN = 4
 RESEND_INITIAL_S = 0.05
 RESEND_MAX_S = 1.0
 """While acks are outstanding the master re-publishes the current tick message after 50 ms,
@@ -200,6 +202,8 @@ class LockstepMaster:
 
         self._cond = threading.Condition()
         self._members: set[str] = set()
+        self._alive: set[str] = set()
+        self._joined: set[str] = set()
         self._leaving: set[str] = set()
         self._lost: deque[str] = deque()
         self._vanished: dict[str, float] = {}
@@ -233,7 +237,10 @@ class LockstepMaster:
             zenoh.handlers.Callback(self._on_member, indirect=False),
             history=True,
         )
-        self._token = s.liveliness().declare_token(clock_key(bus.swarm_id, "master"))
+        self._rollcall = _TICK.pack(self.run_id, -1, 0.0, _FLAG_ROLLCALL)
+        self._token = s.liveliness().declare_token(
+            clock_key(bus.swarm_id, "master", f"{self.run_id:x}")
+        )
 
     # -- zenoh callbacks (receive thread) ---------------------------------------------------
 
@@ -241,10 +248,13 @@ class LockstepMaster:
         name = str(sample.key_expr).rsplit("/", 1)[-1]
         with self._cond:
             if sample.kind == zenoh.SampleKind.PUT:
-                self._members.add(name)
+                self._alive.add(name)
+                if name in self._joined:
+                    self._members.add(name)
                 self._leaving.discard(name)
                 self._vanished.pop(name, None)
             else:
+                self._alive.discard(name)
                 was_member = name in self._members
                 self._members.discard(name)
                 if name in self._leaving:
@@ -268,7 +278,14 @@ class LockstepMaster:
                 if self._vanished.pop(name, None) is None:
                     self._leaving.add(name)
                 self._members.discard(name)
+                self._joined.discard(name)
                 self._required.discard(name)
+            elif flags & _FLAG_JOIN:
+                if name in self._joined:
+                    return
+                self._joined.add(name)
+                if name in self._alive:
+                    self._members.add(name)
             elif k == self._pending_k and bool(flags & _FLAG_DRAINED) == self._draining:
                 self._acked.add(name)
                 if not self._required <= self._acked:
@@ -301,6 +318,7 @@ class LockstepMaster:
         """Block until the expected participants registered; returns the registered names."""
         timeout = self.start_timeout_s if timeout_s is None else timeout_s
         deadline = time.monotonic() + timeout
+        self._tick_pub.put(self._rollcall)
         with self._cond:
             self._wait_until(
                 self._start_condition,
@@ -312,6 +330,7 @@ class LockstepMaster:
                        if self._expected_names - self._members else "")
                     + f"; registered {sorted(self._members)}"
                 ),
+                resend=self._rollcall,
             )
             self._lost.clear()
             self._started = True
@@ -524,7 +543,7 @@ class LockstepClock:
         self._run_id: int | None = None
         self._acked = True
         self._drained = True
-        self._master_seen = False
+        self._masters: set[int] = set()
         self._master_lost_at: float | None = None
         self._stopped = False
         self._closed = False
@@ -540,7 +559,7 @@ class LockstepClock:
             zenoh.handlers.Callback(self._on_tick, indirect=False),
         )
         self._master_sub = s.liveliness().declare_subscriber(
-            clock_key(bus.swarm_id, "master"),
+            clock_key(bus.swarm_id, "master", "*"),
             zenoh.handlers.Callback(self._on_master, indirect=False),
             history=True,
         )
@@ -553,18 +572,40 @@ class LockstepClock:
             tick = _TICK.unpack(sample.payload.to_bytes())
         except struct.error:
             return
+        if tick[3] & _FLAG_ROLLCALL:
+            self._join(tick[0])
+            return
         with self._cond:
             self._pending.append(tick)
             self._cond.notify_all()
 
     def _on_master(self, sample: zenoh.Sample) -> None:
+        try:
+            run_id = int(str(sample.key_expr).rsplit("/", 1)[-1], 16)
+        except ValueError:
+            return
         with self._cond:
             if sample.kind == zenoh.SampleKind.PUT:
-                self._master_seen = True
-                self._master_lost_at = None
-            elif self._master_seen:
-                self._master_lost_at = time.monotonic()
+                self._masters.add(run_id)
+                if run_id == self._run_id:
+                    self._master_lost_at = None
+            else:
+                self._masters.discard(run_id)
+                if run_id == self._run_id:
+                    self._master_lost_at = time.monotonic()
             self._cond.notify_all()
+        if sample.kind == zenoh.SampleKind.PUT:
+            self._join(run_id)
+
+    def _join(self, run_id: int) -> None:
+        """Register with the master of ``run_id`` (idempotent; a token alone is not enough, since
+        a new master's history can still list tokens of participants already gone)."""
+        if self._closed:
+            return
+        try:
+            self._ack_pub.put(_ACK.pack(run_id, -1, _FLAG_JOIN))
+        except zenoh.ZError:
+            pass
 
     def now(self) -> float:
         """Sim time (s) of the latest tick returned by wait_tick (t0_s before the first)."""
@@ -597,7 +638,9 @@ class LockstepClock:
                 continue  # a late copy of an older tick
             break
         if run_id != self._run_id:
-            self._run_id = run_id
+            with self._cond:
+                self._run_id = run_id
+                self._master_lost_at = None
         elif self._k is not None and k != self._k + 1:
             self.gaps += 1
         self._k = k

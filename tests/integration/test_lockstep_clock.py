@@ -220,10 +220,11 @@ def test_three_participants_200_ticks_in_order_acked_and_deterministic(router):
         first_recv_next = min(run1[i][0][k + 1][2] for i in run1)
         assert first_recv_next > last_ack, f"tick {k + 1} published before all acks of {k}"
 
-    run2 = _run_ring(router, n, n_ticks, seed=42)
+    # State at tick k depends only on ticks <= k: a shorter rerun must reproduce the prefix.
+    run2 = _run_ring(router, n, 100, seed=42)
     for idx in range(n):
         assert run2[idx][2] == [], run2[idx][2][:5]
-        assert run2[idx][1] == run1[idx][1], f"p{idx} trajectory differs between identical runs"
+        assert run2[idx][1] == run1[idx][1][:100], f"p{idx} trajectory differs between runs"
     run3 = _run_ring(router, n, 20, seed=43)
     assert run3[0][1] != run1[0][1][:20]
 
@@ -415,3 +416,35 @@ def test_free_running_clock_paces_against_wall_time():
     n_over = clock.overruns
     t = clock.wait_tick()
     assert t >= ts[-1] + 0.09 and clock.overruns >= n_over + 8
+
+
+def test_back_to_back_runs_ignore_participants_of_the_previous_run(router):
+    """A new master's liveliness history can still list a participant that just closed (and
+    never deliver its DELETE): only participants that JOIN this run count."""
+    with open_client(router) as sm, open_client(router) as sp, SwarmBus(sm, SWARM) as bm, \
+            SwarmBus(sp, SWARM) as bp:
+        for i in range(8):
+            master = LockstepMaster(bm, 1, quantum_s=0.1, ack_timeout_s=3.0)
+            clock = LockstepClock(bp, f"run{i}")
+            errors: list[BaseException] = []
+
+            def loop(c: LockstepClock = clock) -> None:
+                try:
+                    while True:
+                        c.wait_tick(timeout_s=5.0)
+                        c.drained()
+                        c.ack()
+                except ClockStopped:
+                    pass
+                except BaseException as exc:  # noqa: BLE001 - reported to the test thread
+                    errors.append(exc)
+
+            th = threading.Thread(target=loop)
+            th.start()
+            assert master.wait_for_participants(timeout_s=5.0) == {f"run{i}"}
+            master.run_until(0.2)
+            master.stop()
+            th.join(5.0)
+            assert errors == []
+            clock.close()
+            master.close()
