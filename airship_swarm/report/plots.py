@@ -94,7 +94,7 @@ def plot_plan(report: Report, scenario: Scenario, path: Path, snapshot_every_s: 
         boxes.append((n0, n1, e0, e1))
     ratios = [(b[3] - b[2]) / (b[1] - b[0]) for b in boxes]
     height = 9.0
-    width = min(22.0, max(6.5, height * 0.82 * sum(ratios) + 1.2))
+    width = min(22.0, max(6.5, height * 0.95 * sum(ratios) + 1.2))
     fig, axes = plt.subplots(
         1, len(windows), figsize=(width, height), squeeze=False,
         gridspec_kw={"width_ratios": ratios}, layout="constrained",
@@ -157,7 +157,7 @@ def plot_plan(report: Report, scenario: Scenario, path: Path, snapshot_every_s: 
     if scenario.obstacles and r_near is not None:
         title += f"\ndotted: {r_near:g} m around obstacles, formation errors not judged inside"
     fig.suptitle(title, fontsize=11)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, bbox_inches="tight")  # equal-scale panels leave empty margins
     plt.close(fig)
     return path
 
