@@ -24,7 +24,8 @@ Free-running (one process, no master): ``FreeRunningClock`` offers the same
 ``wait_tick``/``drained``/``ack``/``now`` API, pacing ticks against the wall clock (airship_common.clock.WallClock).
 
 Keys (under ``airswarm/<swarm>/clock/``): ``tick`` (master -> all), ``ack/<name>`` (participant ->
-master), ``member/<name>`` (participant liveliness token), ``master`` (master liveliness token).
+master), ``member/<name>`` (participant liveliness token), ``master/<run id hex>`` (master
+liveliness token).
 """
 
 from __future__ import annotations
@@ -64,11 +65,10 @@ _FLAG_DRAINED = 2
 _FLAG_JOIN = 4
 RESEND_INITIAL_S = 0.05
 RESEND_MAX_S = 1.0
-"""While acks are outstanding the master re-publishes the current tick message after 50 ms,
-then with doubling intervals up to 1 s. Zenoh does not lose samples on a live link, but a
-participant that just registered may not have its subscription known everywhere yet; the copy
-reaches it, and a participant answers a copy of a message it already acknowledged by acking
-again (covering a lost ack the same way)."""
+"""While acks are outstanding (or participants are awaited at start: the roll call) the master
+re-publishes the current message after 50 ms, then with doubling intervals up to 1 s. A
+participant answers a copy of a message it already acknowledged by acking again, so a lost tick
+or a lost ack costs one resend interval instead of the run."""
 LEAVE_GRACE_S = 0.2
 """A vanished participant is declared lost this long after its liveliness DELETE unless its
 LEAVE message arrives (or its token reappears, e.g. after a router hiccup) in the meantime."""
