@@ -19,6 +19,7 @@ import json
 import random
 import re
 import socket
+import threading
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -250,6 +251,22 @@ def open_router(
         if state_store is not None:
             state_store.close()
         session.close()
+
+
+def serve_router(
+    config: BusConfig | zenoh.Config | str | None,
+    stop: threading.Event | Any,
+    *,
+    store: bool = True,
+    ready: threading.Event | Any | None = None,
+) -> None:
+    """Run this host's router until ``stop`` is set: the body of a launcher thread or of a
+    process started with multiprocessing "spawn" (then pass mp Events). ``ready`` is set once
+    the router listens."""
+    with open_router(config, store=store):
+        if ready is not None:
+            ready.set()
+        stop.wait()
 
 
 @contextlib.contextmanager

@@ -26,6 +26,7 @@ from airship_common.zenoh_config import (
     open_client,
     open_router,
     router_config,
+    serve_router,
 )
 
 SWARM = "test-bus"
@@ -328,3 +329,21 @@ def test_two_routers_with_auth_relay_between_hosts(tmp_path):
         with pytest.raises(zenoh.ZError):
             with open_client(client_config(f"tcp/127.0.0.1:{port_a}", connect_timeout_ms=0)):
                 pass
+
+
+def test_router_served_from_a_spawned_process_routes_between_clients():
+    stop, ready = SPAWN.Event(), SPAWN.Event()
+    ep = f"tcp/127.0.0.1:{free_tcp_port()}"
+    p = SPAWN.Process(target=serve_router, args=(ep, stop), kwargs={"ready": ready})
+    p.start()
+    try:
+        assert ready.wait(15.0)
+        with open_client(ep) as a, open_client(ep) as b, SwarmBus(a, SWARM) as ga, \
+                SwarmBus(b, SWARM) as gb:
+            ga.put_formation_set(b"from-a")
+            ga.close()  # only the router's store can answer now
+            assert _eventually(gb.get_formation_set, b"from-a")
+    finally:
+        stop.set()
+        p.join(10.0)
+    assert p.exitcode == 0
