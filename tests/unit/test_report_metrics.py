@@ -16,7 +16,7 @@ import math
 import shutil
 import struct
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -71,7 +71,6 @@ class Flight:
     e0: dict[tuple[int, int], tuple[float, float, float]]  # (segment, follower) -> errors at t0
     segments: list[tuple[int, float, float]]
     t_start: float
-    events: list[tuple[float, list]] = field(default_factory=list)
 
 
 def _order(matrix) -> list[int]:
