@@ -158,6 +158,11 @@ class Swarm:
 
     def _spawn(self, argv: list[str], name: str) -> Child:
         log_path = self.opts.run_dir / "logs" / f"{name}.log"
+        prof = os.environ.get("AIRSHIP_PROFILE_DIR")
+        if prof:
+            # Benchmarks and performance work: each child writes a cProfile file when it exits.
+            Path(prof).mkdir(parents=True, exist_ok=True)
+            argv = [argv[0], "-m", "cProfile", "-o", str(Path(prof) / f"{name}.prof"), "-m"] + argv[2:]
         fh = open(log_path, "wb")
         env = dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1")
         proc = subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,

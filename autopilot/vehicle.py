@@ -13,13 +13,31 @@ import time
 from dataclasses import dataclass, field
 from typing import Optional
 
-import pymap3d
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
+from airship_common.geodesy import NedFrame
 from airship_common.mavlink_ids import FORMATION_MODULE_COMPONENT_ID, FC_COMPONENT_ID
 
 POSITION_MESSAGES = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")
+
+# What the module asks of its companion link (MAV_CMD_SET_MESSAGE_INTERVAL, us; -1 = off): the
+# position and attitude at the formation rate, mission progress and the obstacle sensor; the
+# rest of the vehicle's default streams is for ground stations and costs the module parsing time.
+COMPANION_STREAMS_US = {
+    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 100_000,
+    mav.MAVLINK_MSG_ID_ATTITUDE: 100_000,
+    mav.MAVLINK_MSG_ID_MISSION_CURRENT: 500_000,
+    mav.MAVLINK_MSG_ID_OBSTACLE_DISTANCE: 500_000,
+    mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: -1,
+    mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: -1,
+    mav.MAVLINK_MSG_ID_GPS_RAW_INT: -1,
+    mav.MAVLINK_MSG_ID_SYS_STATUS: -1,
+    mav.MAVLINK_MSG_ID_BATTERY_STATUS: -1,
+    mav.MAVLINK_MSG_ID_VFR_HUD: -1,
+    mav.MAVLINK_MSG_ID_SYSTEM_TIME: -1,
+    mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: -1,
+}
 
 # SET_POSITION_TARGET_LOCAL_NED type_mask: 1 = field ignored.
 _IGNORE_XY = mav.POSITION_TARGET_TYPEMASK_X_IGNORE | mav.POSITION_TARGET_TYPEMASK_Y_IGNORE
@@ -40,8 +58,11 @@ class Origin:
     alt_m: float
 
     def to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
-        n, e, d = pymap3d.geodetic2ned(lat_deg, lon_deg, alt_m, self.lat_deg, self.lon_deg, self.alt_m)
-        return float(n), float(e), float(d)
+        f = self.__dict__.get("_frame")
+        if f is None:
+            f = NedFrame(self.lat_deg, self.lon_deg, self.alt_m)
+            object.__setattr__(self, "_frame", f)
+        return f.to_ned(lat_deg, lon_deg, alt_m)
 
 
 @dataclass(frozen=True)
@@ -135,6 +156,8 @@ class VehicleLink:
         self.latest_frames: dict[str, bytes] = {}
         self._last_hb_sent = -math.inf
         self._asked_origin_at = -math.inf
+        self._streams_pending = dict(COMPANION_STREAMS_US)
+        self._streams_asked_at = -math.inf
 
     # -- receiving -------------------------------------------------------------------------
 
@@ -161,6 +184,12 @@ class VehicleLink:
             self.origin = Origin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
         elif t == "HOME_POSITION":
             self.home = Origin(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)
+        elif t == "COMMAND_ACK" and msg.command == mav.MAV_CMD_SET_MESSAGE_INTERVAL:
+            pass
+        elif t == "MESSAGE_INTERVAL":
+            want = self._streams_pending.get(int(msg.message_id))
+            if want is not None and int(msg.interval_us) == want:
+                del self._streams_pending[int(msg.message_id)]
         elif t == "MISSION_CURRENT":
             self.mission_current = msg
             sig = (int(getattr(msg, "total", 0) or 0), int(getattr(msg, "mission_id", 0) or 0))
@@ -207,6 +236,13 @@ class VehicleLink:
             self._asked_origin_at = now
             self.conn.mav.command_long_send(self.sysid, FC_COMPONENT_ID, mav.MAV_CMD_REQUEST_MESSAGE, 0,
                                             mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, 0, 0, 0, 0, 0, 0)
+        if self._streams_pending and self.heartbeat is not None and now - self._streams_asked_at > 1.0:
+            self._streams_asked_at = now
+            for msgid, interval in list(self._streams_pending.items()):
+                self.conn.mav.command_long_send(self.sysid, FC_COMPONENT_ID, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                                msgid, interval, 0, 0, 0, 0, 0)
+                self.conn.mav.command_long_send(self.sysid, FC_COMPONENT_ID, mav.MAV_CMD_GET_MESSAGE_INTERVAL, 0,
+                                                msgid, 0, 0, 0, 0, 0, 0)
         m = self.mission
         if want_mission and not m.complete and now - m.requested_list_at > 1.0:
             m.requested_list_at = now

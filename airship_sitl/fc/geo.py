@@ -1,11 +1,12 @@
-"""Local NED (m) <-> WGS-84 geodetic conversions about the scenario origin, via pymap3d."""
+"""Local NED (m) <-> WGS-84 geodetic conversions about the scenario origin (airship_common.geodesy,
+checked against pymap3d in tests/unit/test_geodesy.py)."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-import pymap3d
+from airship_common.geodesy import NedFrame
 
 
 @dataclass(frozen=True)
@@ -30,15 +31,12 @@ class LocalFrame:
 
     def __init__(self, origin: GeoPoint) -> None:
         self.origin = origin
+        self._f = NedFrame(origin.lat_deg, origin.lon_deg, origin.alt_m)
 
     def to_geodetic(self, n_m: float, e_m: float, d_m: float) -> GeoPoint:
         """NED metres -> geodetic point."""
-        o = self.origin
-        lat, lon, alt = pymap3d.ned2geodetic(n_m, e_m, d_m, o.lat_deg, o.lon_deg, o.alt_m)
-        return GeoPoint(float(lat), float(lon), float(alt))
+        return GeoPoint(*self._f.to_geodetic(n_m, e_m, d_m))
 
     def to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
         """Geodetic point -> NED metres."""
-        o = self.origin
-        n, e, d = pymap3d.geodetic2ned(lat_deg, lon_deg, alt_m, o.lat_deg, o.lon_deg, o.alt_m)
-        return float(n), float(e), float(d)
+        return self._f.to_ned(lat_deg, lon_deg, alt_m)
