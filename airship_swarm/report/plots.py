@@ -8,7 +8,8 @@
 - side.png: altitude (m above the origin) over sim time for every airship, the followers'
   desired altitude (leader + dh) dotted, formation segments marked.
 - errors.png: distance error (% of l_d), bearing error (deg) and altitude error (m) of every
-  follower over sim time, tolerance bands, segment boundaries and the settle allowances shaded.
+  follower over sim time, bold where the success criteria judge them; tolerance bands, segment
+  boundaries, the settle allowances and the lead's final approach shaded.
 """
 
 from __future__ import annotations
@@ -218,7 +219,12 @@ def plot_errors(report: Report, scenario: Scenario, path: Path) -> Path:
         peak = 0.0
         for fid, es in sorted(report.errors.items()):
             y = getattr(es, attr)
-            ax.plot(es.t_s, y, color=col[fid], lw=1.0, label=f"A{fid}")
+            ax.plot(es.t_s, y, color=col[fid], lw=0.8, alpha=0.45)
+            # Bold where the criteria judge the sample; NaN breaks the line between windows
+            # (and across segment boundaries).
+            yj = np.where(es.judged, y, np.nan)
+            yj[1:][np.diff(es.segment) != 0] = np.nan
+            ax.plot(es.t_s, yj, color=col[fid], lw=1.8, label=f"A{fid}")
             if y.size:
                 peak = max(peak, float(np.nanmax(np.abs(y))))
         if tol is not None:
@@ -245,8 +251,8 @@ def plot_errors(report: Report, scenario: Scenario, path: Path) -> Path:
     if axes[0].get_legend_handles_labels()[0]:
         axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("sim time (s)")
-    fig.suptitle(f"{report.scenario}: formation errors (green: tolerance; grey: settle allowance "
-                 f"{crit.settle_time_s:g} s; hatched: lead's final approach, not judged)",
+    fig.suptitle(f"{report.scenario}: formation errors, bold where judged (green: tolerance; grey: "
+                 f"settle allowance {crit.settle_time_s:g} s; hatched: lead's final approach)",
                  fontsize=11)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
