@@ -225,7 +225,7 @@ class SwarmBus:
         return self._track(Subscription([sub], self._untrack))
 
     def subscribe_all_mavlink(self, callback: Callable[[int, bytes], None]) -> Subscription:
-        """Call ``callback(sysid, frames)`` for every airship's samples (ground station, logging)."""
+        """Call ``callback(sysid, frames)`` for every airship's samples (ground station, logs)."""
         cb = _guarded(callback, "mavlink of all airships")
 
         def on_sample(s: zenoh.Sample) -> None:

@@ -21,7 +21,8 @@ default) nothing a peer sends for tick k can be read while inputs for tick k are
 exchange messages with each other (or that tag them with the sim time and hold back early ones).
 
 Free-running (one process, no master): ``FreeRunningClock`` offers the same
-``wait_tick``/``drained``/``ack``/``now`` API, pacing ticks against the wall clock (airship_common.clock.WallClock).
+``wait_tick``/``drained``/``ack``/``now`` API, pacing ticks against the wall clock
+(airship_common.clock.WallClock).
 
 Keys (under ``airswarm/<swarm>/clock/``): ``tick`` (master -> all), ``ack/<name>`` (participant ->
 master), ``member/<name>`` (participant liveliness token), ``master/<run id hex>`` (master
@@ -182,7 +183,7 @@ class LockstepMaster:
         if not quantum_s > 0.0 or not math.isfinite(quantum_s):
             raise ValueError(f"quantum_s must be positive and finite, got {quantum_s}")
         if speedup is not None and not speedup > 0.0:
-            raise ValueError(f"speedup must be positive or None (as fast as possible), got {speedup}")
+            raise ValueError(f"speedup must be positive or None (as fast as possible): {speedup}")
         if isinstance(participants_expected, int):
             if participants_expected < 0:
                 raise ValueError("participants_expected must be >= 0")
@@ -520,7 +521,7 @@ class LockstepMaster:
 
 
 class LockstepClock:
-    """A participant's sim clock, driven by a LockstepMaster (implements airship_common.clock.Clock).
+    """A participant's sim clock, driven by a LockstepMaster (an airship_common.clock.Clock).
 
     Loop: ``t = wait_tick()``; read inputs (drain sockets, take bus samples); ``drained()``;
     compute and send outputs up to t; ``ack()``. With a two-phase master (the default),

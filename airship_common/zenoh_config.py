@@ -1,4 +1,4 @@
-"""Zenoh session configurations for the swarm bus: one router per host, every process a client of it.
+"""Zenoh session configurations for the swarm bus: one router per host, every process its client.
 
 The embedded default (one host) is a Python session in ROUTER mode listening on a loopback TCP
 endpoint, hosted by the launcher; every airship process and the ground station open a CLIENT
@@ -77,7 +77,7 @@ class BusConfig(BaseModel):
     routers: list[str] = Field(default_factory=list)
     """Other hosts' router endpoints this router connects to (router to router)."""
     connect: list[str] | None = None
-    """Endpoints clients on this host connect to; default: ``listen`` with 0.0.0.0/[::] -> loopback."""
+    """Endpoints clients on this host connect to; default ``listen``, 0.0.0.0/[::] -> loopback."""
     lease_ms: int = Field(default=DEFAULT_LEASE_MS, ge=200, le=60_000)
     """Link lease (ms): a hung (not crashed) process is declared gone after this long."""
     connect_timeout_ms: int = Field(default=DEFAULT_CONNECT_TIMEOUT_MS, ge=-1)
