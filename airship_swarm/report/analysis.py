@@ -371,9 +371,9 @@ def _timeline(scenario: Scenario, lead: FlightLog, warnings: list[str]) -> Missi
             elif _COMPLETE_TEXT.search(text) and end_s is None:
                 end_s = ev.t_s
     first_t = float(lead.track.t_s[0]) if len(lead.track) else 0.0
-    # MISSION_CURRENT is streamed at a wall rate, so at a high speedup its ACTIVE state can lag
-    # the start by many sim seconds; the first item reached (a leading do-item is reached at the
-    # very first mission step) may tell the start earlier.
+    # MISSION_CURRENT is streamed (1 Hz) and sent at once only when the current item changes, so
+    # its ACTIVE state can lag the start by a stream period; the first item reached (a leading
+    # do-item is reached at the very first mission step) may tell the start earlier.
     first_reached = min(reached.values()) if reached else None
     source = "MISSION_CURRENT"
     if first_reached is not None and (start_s is None or first_reached < start_s):

@@ -733,7 +733,7 @@ def test_cylinder_clearance_geometry() -> None:
 
 
 def test_mission_start_from_first_item_when_mission_current_lags(fig7: Scenario, good) -> None:
-    """At a high speedup the streamed MISSION_CURRENT shows ACTIVE late; the leading
+    """The streamed MISSION_CURRENT may show ACTIVE late (here 25 s); the leading
     DO_CHANGE_SPEED item reached at the first mission step gives the start."""
     import dataclasses
 
