@@ -136,6 +136,8 @@ class FlightController:
             "setpoints": 0, "setpoints_rejected": 0, "params_rejected": 0,
             "failsafe_offboard": 0, "failsafe_gcs": 0, "ignored_other_target": 0,
         }
+        self.comm_errors: dict[str, int] = {}
+        """Frame-level receive errors of the links (set by the run loop): reported in SYS_STATUS."""
         self.last_denial = ""
         self.last_setpoint_rejection = ""
         self.dispatcher = CommandDispatcher(self)
@@ -163,6 +165,7 @@ class FlightController:
         # offboard
         self._sp_ref: Optional[Reference] = None
         self._sp_t: float = -math.inf
+        self._sp_link: Optional[str] = None
         self._sp_target_p: Optional[tuple] = None
         self._sp_target_v: Optional[tuple] = None
         self._att_h: Optional[float] = None
@@ -193,6 +196,14 @@ class FlightController:
         tgt_comp = getattr(m, "target_component", None)
         if tgt_comp is not None and tgt_comp not in (0, 1) and t not in ("HEARTBEAT",):
             self.counters["ignored_other_target"] += 1
+            return
+        if t == "STATUSTEXT" and link == "companion" and m.get_srcSystem() == self.sysid:
+            # What the onboard formation module says reaches the ground stations, as a MAVLink
+            # router on the vehicle would forward it.
+            text = m.text if isinstance(m.text, str) else bytes(m.text).decode("utf-8", "replace")
+            for other in self.links:
+                if other != "companion":
+                    self.outbox.statustext(m.severity, text.rstrip("\x00"), other)
             return
         if t == "HEARTBEAT":
             if m.type == mav.MAV_TYPE_GCS:
@@ -354,6 +365,8 @@ class FlightController:
             ref = self.sequencer.update(self._p(s), s.t_s, self._seq_ctx())
             self._mission_events()
             if ref is not None:
+                if self._companion_steers():
+                    return self._sp_ref  # type: ignore[return-value]
                 return ref
             if self._hold_target is None:
                 self._hold_target = self._p(s)
@@ -505,6 +518,13 @@ class FlightController:
     def _require_armed(self, what: str) -> None:
         if not self.armed:
             raise Denied(Reason.NOT_ARMED, f"{what}: arm first")
+
+    def _companion_steers(self) -> bool:
+        """MISSION mode with a formation module: the vehicle sequences the mission (acceptance
+        radius, MISSION_CURRENT, MISSION_ITEM_REACHED) while fresh setpoints streamed on the
+        companion link steer it (the lead's attractor dynamics: target and obstacle avoidance).
+        ASH_MIS_COMP = 0, or no fresh companion stream: the vehicle's own waypoint guidance."""
+        return (self.params["ASH_MIS_COMP"] >= 1 and self._sp_link == "companion" and self._fresh_setpoint())
 
     def _fresh_setpoint(self) -> bool:
         return self._sp_ref is not None and self.clock.now() - self._sp_t <= self.params["COM_OF_LOSS_T"]
@@ -833,6 +853,7 @@ class FlightController:
             self.outbox.statustext(mav.MAV_SEVERITY_WARNING, f"setpoint rejected: {e}", link)
             return
         self._sp_ref = ref
+        self._sp_link = link
         self._sp_t = self.clock.now()
         self._sp_target_p, self._sp_target_v = tp, tv
 
@@ -923,6 +944,7 @@ class FlightController:
             mission_mode=1 if self.mode is FlightMode.MISSION else 0,
             target_ned=tp, target_vel_ned=tv, target_yaw_rad=ty, thrust_fraction=thrust,
             unix_epoch_s=self.cfg.unix_epoch0_s + s.t_s, obstacle=obstacle,
+            comm_errors=dict(self.comm_errors),
         )
 
     def _build(self, msgid: int, frame: Optional[tm.TelemetryFrame]):

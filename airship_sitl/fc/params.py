@@ -65,6 +65,7 @@ def default_param_defs(
         ParamDef("NAV_ALT_RAD", REAL32, alt_rad, 0.1, 1000.0, "waypoint altitude acceptance, m"),
         ParamDef("MPC_XY_CRUISE", REAL32, min(5.0, u_max_mps), 0.1, max(u_max_mps, 0.1), "mission / goto cruise speed, m/s (<= vehicle max)"),
         ParamDef("MPC_LAND_SPEED", REAL32, land, 0.05, 5.0, "descent rate in LAND and RTL-land, m/s"),
+        ParamDef("ASH_MIS_COMP", INT32, 1, 0, 1, "MISSION mode: 1 = fresh companion-link setpoints steer while the vehicle sequences the mission"),
         ParamDef("ASH_MAX_DIST", REAL32, 50000.0, 10.0, 1.0e6, "max horizontal distance from home of any commanded target, m"),
         ParamDef("ASH_MAX_ALT", REAL32, 3000.0, 1.0, 20000.0, "max commanded altitude above home, m"),
         ParamDef("COM_OF_LOSS_T", REAL32, 1.0, 0.1, 60.0, "offboard setpoint loss timeout (wall s); also entry freshness"),

@@ -42,8 +42,9 @@ def test_sitl_follows_the_lockstep_master(sitl_factory) -> None:
                 st = m.recv_match(type="LOCAL_POSITION_NED", blocking=True, timeout=0.5)
                 if st is not None:
                     t_ms = st.time_boot_ms
-            # no more ticks: the vehicle's sim time stands exactly at the last tick
-            assert t_ms == pytest.approx(master.sim_time() * 1000, abs=1)
+            # no more ticks: the vehicle's sim time stands at the last tick, and the position
+            # stream (paced in sim time, SR_POS_HZ = 5) stopped with it, within one period
+            assert master.sim_time() * 1000 - 200 <= t_ms <= master.sim_time() * 1000 + 1
             m.close()
         finally:
             master.close()

@@ -241,8 +241,8 @@ def test_request_message_and_message_interval() -> None:
     v.run(5.0)
     per_link = lambda link, kind: sum(1 for _, ln, m in v.log if ln == link and m.get_type() == kind)
     assert per_link("api", "GLOBAL_POSITION_INT") == pytest.approx(10, abs=1)
-    assert per_link("gcs", "GLOBAL_POSITION_INT") == pytest.approx(50, abs=1)
-    assert per_link("api", "ATTITUDE") == 0 and per_link("gcs", "ATTITUDE") > 40
+    assert per_link("gcs", "GLOBAL_POSITION_INT") == pytest.approx(25, abs=1)  # default SR_POS_HZ = 5
+    assert per_link("api", "ATTITUDE") == 0 and per_link("gcs", "ATTITUDE") > 20
     v.send(mav.MAVLink_request_data_stream_message(3, 1, mav.MAV_DATA_STREAM_ALL, 2, 1), link="gcs")
     v.log.clear()
     v.run(5.0)
@@ -380,3 +380,49 @@ def test_set_home_moves_home_and_rtl_target() -> None:
     v.cmd(20)
     v.run(0.2)
     assert v.fc.reference.psi_rad == pytest.approx(math.atan2(50.0, 100.0), abs=0.01)
+
+
+def test_companion_setpoints_steer_mission_mode_while_the_vehicle_sequences() -> None:
+    """A formation module streaming on the companion link steers the lead in MISSION; the
+    vehicle still sequences the mission; when the stream stops it flies its own guidance."""
+    v = Vehicle(start_h=8.0)
+    _upload(v, [_wp(0, 200, 0, 8), _wp(1, 400, 0, 8)])
+    assert v.cmd(400, 1).result == 0
+    assert v.cmd(176, 129, 4, 4).result == 0
+    companion = mav.MAVLink(None, 3, 191)
+    mask = 0b0000_1101_1100_0011   # x, y, accelerations ignored: velocity + z + yaw + yaw rate
+    psi = math.radians(30.0)
+
+    def stream(seconds: float) -> None:
+        for _ in range(int(seconds / 0.1)):
+            sp = mav.MAVLink_set_position_target_local_ned_message(
+                0, 3, 1, mav.MAV_FRAME_LOCAL_NED, mask, 0, 0, -8.0,
+                2.0 * math.cos(psi), 2.0 * math.sin(psi), 0.0, 0, 0, 0, psi, 0.0)
+            v.fc.handle(v.parser.parse_char(sp.pack(companion)), "companion")
+            v.run(0.1)
+
+    stream(3.0)
+    ref = v.fc.reference
+    assert ref.psi_rad == pytest.approx(psi) and ref.u_mps == pytest.approx(2.0)
+    v.run(3.0)   # stream gone: COM_OF_LOSS_T later the vehicle's own waypoint guidance is back
+
+    def own_guidance() -> bool:
+        ref = v.fc.reference   # toward the waypoint due north, not the companion's 30 deg
+        return getattr(ref, "psi_rad", None) is None or abs(ref.psi_rad) < math.radians(10.0)
+
+    assert own_guidance() and v.fc.mode is FlightMode.MISSION
+    v.fc.params.set("ASH_MIS_COMP", 0)
+    stream(1.0)
+    assert own_guidance()
+
+
+def test_formation_module_statustext_is_forwarded_to_ground_links() -> None:
+    v = Vehicle()
+    module = mav.MAVLink(None, 3, 191)
+    st = mav.MAVLink_statustext_message(mav.MAV_SEVERITY_WARNING, b"leader 1 lost: holding position", 0, 0)
+    v.fc.handle(v.parser.parse_char(st.pack(module)), "companion")
+    v._collect()
+    forwarded = [(ln, m.text) for _, ln, m in v.log if m.get_type() == "STATUSTEXT"]
+    assert ("gcs", "leader 1 lost: holding position") in forwarded
+    assert ("api", "leader 1 lost: holding position") in forwarded
+    assert all(ln != "companion" for ln, _ in forwarded)
