@@ -127,8 +127,19 @@ class Runner:
                 if link is not None:
                     link.send(out.msg)
 
+    def _count_errors(self) -> None:
+        tot = {"rx_bad_crc": 0, "rx_malformed": 0, "rx_signature": 0, "rx_unknown_msgid": 0}
+        for link in self._socks:
+            c = link.codec.counters
+            tot["rx_bad_crc"] += c.rx_bad_crc
+            tot["rx_malformed"] += c.rx_malformed
+            tot["rx_signature"] += c.rx_bad_signature + c.rx_unsigned_refused
+            tot["rx_unknown_msgid"] += c.rx_unknown_msgid
+        self.fc.comm_errors = tot
+
     def step_once(self) -> None:
         t = self.pacer.wait(self._io)
+        self._count_errors()
         self.fc.advance_to(t)
         if self.on_step is not None:
             self.on_step(self.fc)

@@ -115,7 +115,7 @@ class StreamScheduler:
             if not math.isfinite(iv):
                 continue
             t = nxt.get(msgid)
-            if t is None or now_s >= t:
+            if t is None or now_s >= t - 1e-6:  # tolerance: float noise of accumulated times
                 out.append(msgid)
                 # Keep phase but never fall behind by more than one interval.
                 nxt[msgid] = max((t if t is not None else now_s) + iv, now_s)
@@ -148,6 +148,7 @@ class TelemetryFrame:
     unix_epoch_s: float = 0.0
     sensors: int = 0
     obstacle: Optional[object] = None   # a built OBSTACLE_DISTANCE message or None
+    comm_errors: dict = field(default_factory=dict)  # link receive error counters (all links)
     extras: dict = field(default_factory=dict)
 
     @property
@@ -218,9 +219,13 @@ def build(msgid: int, f: TelemetryFrame):
             int(round(100.0 * max(0.0, min(1.0, f.thrust_fraction)))), float(f.geo.alt_m),
             float(-s.v_ned_mps[2]))
     if msgid == ID["SYS_STATUS"]:
+        # errors_comm: every dropped frame; errors_count1..4: bad CRC, malformed, signature
+        # (bad or missing), unknown message id (uint16 fields, saturating)
+        e = f.comm_errors
+        c = [min(65535, int(e.get(k, 0))) for k in ("rx_bad_crc", "rx_malformed", "rx_signature", "rx_unknown_msgid")]
         return M.MAVLink_sys_status_message(
             SENSORS, SENSORS, f.sensors or SENSORS, 100, int(f.battery_v * 1000.0),
-            int(round(f.battery_a * 100.0)), f.battery_pct, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+            int(round(f.battery_a * 100.0)), f.battery_pct, 0, min(65535, sum(c)), c[0], c[1], c[2], c[3], 0, 0, 0)
     if msgid == ID["BATTERY_STATUS"]:
         cells_mv = int(round(f.battery_v * 1000.0 / 4.0))
         volts = [cells_mv] * 4 + [65535] * 6
