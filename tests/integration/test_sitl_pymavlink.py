@@ -22,6 +22,10 @@ HOME = (47.397742, 8.545594, 488.0)  # as in conftest.py
 NAN = math.nan
 
 
+# Streams are paced in sim time: at --speedup K a client receives K times the message rate.
+# pymavlink decodes every message in Python, so tests that do not fly run at (near) real time.
+
+
 def connect(sitl, link="api", **kw):
     port = sitl.api_port if link == "api" else sitl.gcs_port
     m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=250, source_component=190, **kw)
@@ -75,7 +79,7 @@ def download(m):
 
 
 def test_heartbeat_set_mode_and_mission_round_trip(sitl_factory) -> None:
-    s = sitl_factory(5)
+    s = sitl_factory(5, speedup=2.0)
     m = connect(s)
     assert m.target_system == 5 and m.messages["HEARTBEAT"].type == mav.MAV_TYPE_AIRSHIP
     assert m.messages["HEARTBEAT"].get_srcComponent() == 1
@@ -96,7 +100,7 @@ def test_heartbeat_set_mode_and_mission_round_trip(sitl_factory) -> None:
 
 
 def test_interrupted_upload_leaves_previous_mission_intact(sitl_factory) -> None:
-    s = sitl_factory(6)
+    s = sitl_factory(6, speedup=1.0)
     m = connect(s)
     first = wp_items((40.0, 80.0))
     assert upload(m, first).type == mav.MAV_MISSION_ACCEPTED
@@ -113,7 +117,7 @@ def test_interrupted_upload_leaves_previous_mission_intact(sitl_factory) -> None
 
 
 def test_bad_frames_commands_and_setpoints_are_refused_and_counted(sitl_factory) -> None:
-    s = sitl_factory(7)
+    s = sitl_factory(7, speedup=1.0)
     m = connect(s)
     raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     good = bytes(mav.MAVLink_command_long_message(7, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(mav.MAVLink(None, 251, 190)))
@@ -152,6 +156,9 @@ def test_bad_frames_commands_and_setpoints_are_refused_and_counted(sitl_factory)
     assert len(texts) == 3, texts
     ack = cmd(m, 176, 1, 6, 0)                            # offboard: no valid setpoint was accepted
     assert ack.result == mav.MAV_RESULT_DENIED
+    sys_status = m.recv_match(type="SYS_STATUS", blocking=True, timeout=3)   # counters on the wire
+    assert sys_status.errors_count1 >= 1 and sys_status.errors_count2 >= 2
+    assert sys_status.errors_comm >= sys_status.errors_count1 + sys_status.errors_count2
     stats = s.stop()
     api = stats["links"]["api"]
     assert api["rx_bad_crc"] >= 1 and api["rx_malformed"] >= 2
@@ -160,7 +167,7 @@ def test_bad_frames_commands_and_setpoints_are_refused_and_counted(sitl_factory)
 
 def test_signing_refuses_unsigned_commands(sitl_factory) -> None:
     key = bytes(range(1, 33))
-    s = sitl_factory(8, "--signing-key", key.hex())
+    s = sitl_factory(8, "--signing-key", key.hex(), speedup=1.0)
     m = connect(s)                                        # heartbeats are signed; pymavlink reads them
     assert cmd(m, 400, 1, timeout=1.5) is None            # unsigned: refused, no ACK
     m.setup_signing(key, sign_outgoing=True)
@@ -173,7 +180,7 @@ def test_signing_refuses_unsigned_commands(sitl_factory) -> None:
 def test_tlog_and_parameters_persist_across_restart(sitl_factory, port_block, tmp_path) -> None:
     ports = port_block()
     args = ("--state-dir", str(tmp_path / "state"), "--tlog", str(tmp_path / "tlogs"))
-    s = sitl_factory(9, *args, ports=ports)
+    s = sitl_factory(9, *args, ports=ports, speedup=1.0)
     m = connect(s)
     m.param_set_send("MIS_TAKEOFF_ALT", 23.5)
     v = m.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
@@ -185,7 +192,7 @@ def test_tlog_and_parameters_persist_across_restart(sitl_factory, port_block, tm
     hb = log.recv_match(type="HEARTBEAT")
     assert hb is not None and hb.get_srcSystem() == 9
     assert (tmp_path / "tlogs" / "airship-9-api.tlog").stat().st_size > 0
-    s2 = sitl_factory(9, *args, ports=port_block())
+    s2 = sitl_factory(9, *args, ports=port_block(), speedup=1.0)
     m2 = connect(s2)
     m2.mav.param_request_read_send(9, 1, b"MIS_TAKEOFF_ALT", -1)
     v2 = m2.recv_match(type="PARAM_VALUE", blocking=True, timeout=3)
