@@ -86,10 +86,13 @@ class Sitl:
             if line.startswith("{") and '"ready"' in line:
                 self.ready = json.loads(line)
                 links = self.ready["links"]
-                self.gcs_port, self.gcs_local = links["gcs"]["remote"], links["gcs"]["local"]
-                self.api_port, self.api_local = links["api"]["remote"], links["api"]["local"]
-                self.companion_port = links["companion"]["remote"]
-                self.companion_local = links["companion"]["local"]
+                if "gcs" in links:
+                    self.gcs_port, self.gcs_local = links["gcs"]["remote"], links["gcs"]["local"]
+                if "api" in links:
+                    self.api_port, self.api_local = links["api"]["remote"], links["api"]["local"]
+                if "companion" in links:
+                    self.companion_port = links["companion"]["remote"]
+                    self.companion_local = links["companion"]["local"]
                 return self
         self.stop()
         raise RuntimeError("airship-sitl did not become ready:\n" + "\n".join(out))

@@ -22,6 +22,9 @@ from mavsdk.plugins.telemetry.telemetry import FlightMode, LandedState
 pytestmark = pytest.mark.slow
 NAN = float("nan")
 HOME = (47.397742, 8.545594, 488.0)
+# Only the API link: streams are paced in sim time, so at --speedup 30 every open link sends 30x
+# the message rate; two idle links would only load the shared CPU.
+API_ONLY = ("--links", "api")
 
 
 def ll(n: float, e: float) -> tuple[float, float]:
@@ -57,7 +60,7 @@ def run(coro_fn, sitl):
 
 
 def test_mavsdk_connect_telemetry_params_and_actions(sitl_factory) -> None:
-    s = sitl_factory(3, speedup=25.0)
+    s = sitl_factory(3, *API_ONLY, speedup=25.0)
 
     async def flow(system):
         assert await system.get_system_id() == 3
@@ -108,7 +111,7 @@ def test_mavsdk_connect_telemetry_params_and_actions(sitl_factory) -> None:
 
 
 def test_mavsdk_mission_upload_download_and_run_with_progress(sitl_factory) -> None:
-    s = sitl_factory(4, "--start-height", "10", speedup=30.0)
+    s = sitl_factory(4, *API_ONLY, "--start-height", "10", speedup=30.0)
 
     async def flow(system):
         tel, act, mis = TelemetryAsync(system), ActionAsync(system), MissionAsync(system)
@@ -150,7 +153,7 @@ def test_mavsdk_mission_upload_download_and_run_with_progress(sitl_factory) -> N
 
 
 def test_mavsdk_offboard_velocity_control(sitl_factory) -> None:
-    s = sitl_factory(5, "--start-height", "10", speedup=5.0)
+    s = sitl_factory(5, *API_ONLY, "--start-height", "10", speedup=5.0)
 
     async def flow(system):
         tel, act, off = TelemetryAsync(system), ActionAsync(system), OffboardAsync(system)
