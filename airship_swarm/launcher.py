@@ -71,6 +71,7 @@ class SwarmOptions:
     swarm_id: str = "default"
     personality: str = "px4"
     seed: Optional[int] = None
+    tolerate_lost: bool = False            # go on when a process dies (failure tests)
     extra_router_connect: list[str] = field(default_factory=list)
 
 
@@ -82,12 +83,16 @@ class Swarm:
         self.scenario = scenario
         self.opts = opts
         self.children: list[Child] = []
+        self._argv_of: dict[str, list[str]] = {}
         self._stack = contextlib.ExitStack()
         self.bus: Optional[SwarmBus] = None
         self.master: Optional[LockstepMaster] = None
         self._clock_thread: Optional[threading.Thread] = None
         self._stop_clock = threading.Event()
+        self._clock_cv = threading.Condition()
+        self._pause_at = float("inf")
         self.clock_error: Optional[BaseException] = None
+        self.lost: list[tuple[str, int]] = []
         self.endpoint = opts.router_endpoint or f"tcp/127.0.0.1:{free_tcp_port()}"
         self.quantum_s = scenario.simulation.formation_period_s
 
@@ -110,7 +115,8 @@ class Swarm:
         for a in self.scenario.airships:
             names |= {f"sitl-{a.id}", f"autopilot-{a.id}"}
         self.master = LockstepMaster(self.bus, names, self.quantum_s, o.speedup,
-                                     ack_timeout_s=30.0, start_timeout_s=timeout_s)
+                                     ack_timeout_s=30.0, start_timeout_s=timeout_s,
+                                     on_participant_lost=self._on_lost if o.tolerate_lost else None)
         self._stack.callback(self.master.close)
         env_path = o.run_dir / "environment.yaml"
         env_path.write_text(yaml.safe_dump(wind_config_of(self.scenario)))
@@ -158,12 +164,13 @@ class Swarm:
 
     def _spawn(self, argv: list[str], name: str) -> Child:
         log_path = self.opts.run_dir / "logs" / f"{name}.log"
+        self._argv_of[name] = argv
         prof = os.environ.get("AIRSHIP_PROFILE_DIR")
         if prof:
             # Benchmarks and performance work: each child writes a cProfile file when it exits.
             Path(prof).mkdir(parents=True, exist_ok=True)
             argv = [argv[0], "-m", "cProfile", "-o", str(Path(prof) / f"{name}.prof"), "-m"] + argv[2:]
-        fh = open(log_path, "wb")
+        fh = open(log_path, "ab")
         env = dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1")
         proc = subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 preexec_fn=_die_with_parent, env=env)
@@ -172,10 +179,20 @@ class Swarm:
         self.children.append(child)
         return child
 
+    def _on_lost(self, name: str, tick: int) -> None:
+        log.warning("%s left the lockstep at tick %d; the swarm goes on without it", name, tick)
+        self.lost.append((name, tick))
+
     def _run_clock(self) -> None:
         assert self.master is not None
         try:
             while not self._stop_clock.is_set():
+                with self._clock_cv:
+                    while self.master.sim_time() >= self._pause_at - 1e-9 and not self._stop_clock.is_set():
+                        self._clock_cv.notify_all()
+                        self._clock_cv.wait(timeout=0.2)
+                if self._stop_clock.is_set():
+                    break
                 self.master.step()
         except BaseException as exc:  # noqa: BLE001 - reported to the caller via clock_error
             if not self._stop_clock.is_set():
@@ -194,8 +211,54 @@ class Swarm:
     def sim_time(self) -> float:
         return 0.0 if self.master is None else self.master.sim_time()
 
+    def run_until(self, t_s: float, wall_timeout_s: float = 600.0) -> float:
+        """Let sim time run to t_s, then hold the clock there (the processes keep serving their
+        links: heartbeats go on). Returns the sim time reached."""
+        deadline = time.monotonic() + wall_timeout_s
+        with self._clock_cv:
+            self._pause_at = t_s
+            self._clock_cv.notify_all()
+            while self.sim_time() < t_s - 1e-9:
+                self.check_children()
+                if self.clock_error is not None:
+                    raise RuntimeError(f"lockstep clock failed: {self.clock_error}")
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"sim time {self.sim_time():.1f} s did not reach {t_s:.1f} s")
+                self._clock_cv.wait(timeout=0.2)
+        return self.sim_time()
+
+    def run_free(self) -> None:
+        """Let the clock run on without a stop time."""
+        with self._clock_cv:
+            self._pause_at = float("inf")
+            self._clock_cv.notify_all()
+
+    def child(self, name: str) -> Child:
+        for c in self.children:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+    def kill(self, name: str) -> None:
+        """SIGKILL a child (a crash, for failure tests); the swarm goes on if tolerate_lost."""
+        c = self.child(name)
+        assert c.proc is not None
+        c.proc.kill()
+        c.proc.wait()
+        self.children.remove(c)
+
+    def restart(self, name: str) -> Child:
+        """Start a child again with its original command line."""
+        for c in list(self.children):
+            if c.name == name and c.proc is not None and c.proc.poll() is None:
+                raise RuntimeError(f"{name} is still running")
+        argv = self._argv_of[name]
+        return self._spawn(argv, name)
+
     def stop(self) -> None:
         self._stop_clock.set()
+        with self._clock_cv:
+            self._clock_cv.notify_all()
         if self._clock_thread is not None:
             self._clock_thread.join(timeout=2.0)
         for c in self.children:

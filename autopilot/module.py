@@ -7,7 +7,8 @@ Each tick (sim time t from the injected clock):
 4. lead: target = the vehicle's current mission waypoint, formation switches announced when
    the vehicle reports a formation-switch item reached; follower: the leader's state from its
    frames, or, if the leader is silent longer than `leader_timeout_s` or its presence is gone,
-   hold position (never fly toward a stale position) and say so on STATUSTEXT;
+   stop and hold where it came to rest (never steer toward the stale position) and say so on
+   STATUSTEXT ("leader N lost: holding position", then "leader N back: rejoining");
 5. step the FormationController and send the references as a setpoint.
 """
 
@@ -35,6 +36,9 @@ NAV_COMMANDS = {mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LOITER_UNLIM, mav.MAV_
 GLOBAL_FRAMES = {mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                  mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mav.MAV_FRAME_GLOBAL_TERRAIN_ALT,
                  mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
+
+
+REST_SPEED_MPS = 0.3   # below this ground speed a holding follower takes its position as the hold point
 
 
 @dataclass(frozen=True)
@@ -78,6 +82,7 @@ class FormationModule:
         self._leader_rx_t: Optional[float] = None
         self._leader_gone = False
         self._holding_at: Optional[Kinematics] = None
+        self._rest_at: Optional[Kinematics] = None
         self._t_prev: Optional[float] = None
         self._pending_reached: list[int] = []
         self._last_status_t = -math.inf
@@ -143,14 +148,19 @@ class FormationModule:
         v = self.vehicle
         is_lead = self.controller is not None and self.controller.row.is_lead
         v.service(want_mission=is_lead)
-        self.transport.publish_own(v.position_frames())
+        self.transport.publish_own(v.take_position_frames())
         for sysid, buf in self._frames:
             if sysid != self.status.leader_id:
                 continue
             for msg in self._parser.parse_buffer(buf) or []:
-                self._leader.feed(msg)
+                if msg.get_srcSystem() != sysid:
+                    continue
                 if msg.get_type() == "GLOBAL_POSITION_INT":
-                    self._leader_rx_t = t_s
+                    # Fresh means the leader's own clock moved on, not merely that bytes arrived.
+                    last = self._leader.gpi
+                    if last is None or msg.time_boot_ms > last.time_boot_ms:
+                        self._leader_rx_t = t_s
+                self._leader.feed(msg)
         self._frames = []
         dt = None if self._t_prev is None else t_s - self._t_prev
         self._t_prev = t_s
@@ -238,18 +248,31 @@ class FormationModule:
         if stale or leader_k is None:
             if self._holding_at is None:
                 self._holding_at = own_k
-                self.status.role = "holding"
-                self.vehicle.statustext(mav.MAV_SEVERITY_WARNING,
-                                        f"leader {self.status.leader_id} lost: holding position")
+                if self._leader_rx_t is None:
+                    self.status.role = "waiting"      # never heard from it yet: nothing was lost
+                else:
+                    self.status.role = "holding"
+                    self.vehicle.statustext(mav.MAV_SEVERITY_WARNING,
+                                            f"leader {self.status.leader_id} lost: holding position")
+            # An airship coasts a long way: first stop (zero speed on the heading it had, altitude
+            # held), then hold the point where it came to rest. Nothing here steers toward the
+            # leader's last known position.
             h = self._holding_at
-            self.vehicle.send_hold(t_s, h.p_ned_m, h.psi_rad)
+            if self._rest_at is None and math.hypot(own_k.v_ned_mps[0], own_k.v_ned_mps[1]) < REST_SPEED_MPS:
+                self._rest_at = own_k
+            if self._rest_at is None:
+                self.vehicle.send_references(t_s, h.psi_rad, 0.0, h.h_up_m, 0.0, 0.0)
+            else:
+                self.vehicle.send_hold(t_s, self._rest_at.p_ned_m[:2] + (-h.h_up_m,), self._rest_at.psi_rad)
             self.status.setpoints_sent += 1
             return
         if self._holding_at is not None:
             self._holding_at = None
+            self._rest_at = None
+            if self.status.role == "holding":
+                self.vehicle.statustext(mav.MAV_SEVERITY_INFO, f"leader {self.status.leader_id} back: rejoining")
             self.status.role = "follower"
             self.controller.reset()
-            self.vehicle.statustext(mav.MAV_SEVERITY_INFO, f"leader {self.status.leader_id} back: rejoining")
         leader = LeaderState(leader_k.p_ned_m, leader_k.psi_rad, leader_k.v_ned_mps, leader_k.h_up_m,
                              leader_k.r_radps)
         row = self.controller.row

@@ -266,9 +266,13 @@ class VehicleLink:
         hb = self.heartbeat
         return hb is not None and bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
 
-    def position_frames(self) -> bytes:
-        """The newest MAVLink 2 frames of the airship's position messages, concatenated."""
-        return b"".join(self.latest_frames[k] for k in POSITION_MESSAGES if k in self.latest_frames)
+    def take_position_frames(self) -> bytes:
+        """The position messages received since the last call (newest of each type), as
+        concatenated MAVLink 2 frames; empty when the vehicle said nothing new, so a dead vehicle
+        is never republished as a live one."""
+        out = b"".join(self.latest_frames[k] for k in POSITION_MESSAGES if k in self.latest_frames)
+        self.latest_frames.clear()
+        return out
 
     def take_reached(self) -> list[int]:
         out, self.reached = self.reached, []

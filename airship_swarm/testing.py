@@ -1,0 +1,196 @@
+"""Scripted mission tests that read like flight cards.
+
+    def test_column_holds(flight):
+        f = flight("configs/scenarios/two_column.yaml")      # launch (lockstep, tlogs on)
+        f.upload_formations()                                  # every airship acknowledges
+        f.upload_mission()
+        f.start()                                              # arm; followers OFFBOARD, lead MISSION
+        f.run_until(150.0)                                     # wait in sim time
+        f.assert_formation_holds(2, window_s=(100.0, 150.0), distance_pct=5.0, bearing_deg=5.0)
+
+Every assertion reads the airships' GCS-link .tlogs (what they really sent), not the code's own
+state. The `flight` fixture comes from the pytest plugin airship_swarm.pytest_plugin, registered
+by this package; it stops every process at the end of the test.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Optional
+
+import numpy as np
+
+from airship_common.tlog import FlightLog, read_flight_log
+from airship_sitl.links.ports import default_ports
+from airship_swarm.launcher import Swarm, SwarmOptions
+from airship_swarm.run import formation_set_of, mission_items_of
+from airship_swarm.scenario import Scenario, load_scenario
+from autopilot.formation import FormationRow
+from autopilot.formation_set import FormationSet
+from ground_station.formations import UploadResult, upload_formation_set
+from ground_station.mavlink_client import VehicleClient
+
+TLOG_FLUSH_WALL_S = 1.3   # the SITL flushes its .tlog at least every second of wall time
+
+
+class FormationNotHeld(AssertionError):
+    """A follower left its formation tolerance inside the window."""
+
+
+@dataclass(frozen=True)
+class FormationErrors:
+    """Formation errors of one follower over time, from the tlogs (SI; bearing in deg)."""
+
+    t_s: np.ndarray
+    distance_m: np.ndarray
+    distance_pct: np.ndarray
+    bearing_deg: np.ndarray
+    altitude_m: np.ndarray
+
+
+def formation_errors(follower: FlightLog, leader: FlightLog, row: FormationRow) -> FormationErrors:
+    """distance error = horizontal distance - l_d; bearing error = wrap((psi_L - gamma) - dgamma_d)
+    with gamma the bearing from follower to leader (docs/report.md); altitude error =
+    h_F - (h_L + dh)."""
+    tf = follower.track.t_s
+    pl = leader.track.p_ned_at(tf)
+    psl = leader.track.psi_at(tf)
+    pf = follower.track.p_ned_m
+    dn, de = pl[:, 0] - pf[:, 0], pl[:, 1] - pf[:, 1]
+    l = np.hypot(dn, de)
+    gamma = np.arctan2(de, dn)
+    b = (psl - gamma) - row.dgamma_d_rad
+    b = (b + math.pi) % (2 * math.pi) - math.pi
+    dh = (-pf[:, 2]) - ((-pl[:, 2]) + row.dh_m)
+    ok = ~np.isnan(l)
+    return FormationErrors(tf[ok], (l - row.l_d_m)[ok], (100.0 * (l - row.l_d_m) / row.l_d_m)[ok],
+                           np.degrees(b[ok]), dh[ok])
+
+
+class Flight:
+    """One scenario's swarm under test; see the module docstring."""
+
+    def __init__(self, scenario: Scenario, run_dir: Path, *, speedup: Optional[float] = None,
+                 port_offset: int = 0, tolerate_lost: bool = True) -> None:
+        self.scenario = scenario
+        self.run_dir = run_dir
+        self.tlog_dir = run_dir / "tlogs"
+        self.tlog_dir.mkdir(parents=True, exist_ok=True)
+        self.swarm = Swarm(scenario, SwarmOptions(speedup=speedup, run_dir=run_dir, tlog_dir=self.tlog_dir,
+                                                  port_offset=port_offset, tolerate_lost=tolerate_lost))
+        self.port_offset = port_offset
+        self._clients: dict[int, VehicleClient] = {}
+        self.fset: Optional[FormationSet] = None
+
+    # -- lifecycle --------------------------------------------------------------------------
+
+    def launch(self) -> "Flight":
+        self.swarm.start()
+        return self
+
+    def close(self) -> None:
+        for c in self._clients.values():
+            c.close()
+        self._clients.clear()
+        self.swarm.stop()
+
+    def client(self, airship_id: int) -> VehicleClient:
+        """The ground station's MAVLink client on the airship's API link."""
+        c = self._clients.get(airship_id)
+        if c is None:
+            url = f"udpin:127.0.0.1:{default_ports(airship_id, self.port_offset).api_remote}"
+            c = self._clients[airship_id] = VehicleClient(url, airship_id)
+        return c
+
+    # -- ground station steps -----------------------------------------------------------------
+
+    def upload_formations(self, fset: Optional[FormationSet] = None, *, expect_ok: bool = True,
+                          ids: Optional[Iterable[int]] = None) -> UploadResult:
+        fset = fset or formation_set_of(self.scenario)
+        assert self.swarm.bus is not None
+        res = upload_formation_set(self.swarm.bus, fset, ids or self.scenario.airship_ids, timeout_s=30.0)
+        if expect_ok:
+            assert res.ok, f"formation set not accepted: rejected {res.rejected}, silent {res.missing}"
+            self.fset = fset
+        return res
+
+    def upload_mission(self) -> None:
+        self.client(self.scenario.lead_id).upload_mission(mission_items_of(self.scenario))
+
+    def start(self) -> None:
+        """Arm every airship, followers to OFFBOARD, the lead to MISSION and start it."""
+        sc = self.scenario
+        for a in sc.airships:
+            self.client(a.id).arm(True)
+        for a in sc.airships:
+            if a.id != sc.lead_id:
+                self.client(a.id).set_mode("OFFBOARD")
+        lead = self.client(sc.lead_id)
+        lead.set_mode("MISSION")
+        lead.start_mission()
+
+    # -- time ---------------------------------------------------------------------------------
+
+    @property
+    def t_s(self) -> float:
+        return self.swarm.sim_time()
+
+    def run_until(self, t_s: float) -> None:
+        """Let sim time reach t_s and hold it there (heartbeats and links go on)."""
+        self.swarm.run_until(t_s)
+
+    def run_for(self, dt_s: float) -> None:
+        self.run_until(self.t_s + dt_s)
+
+    def kill(self, name: str) -> None:
+        """SIGKILL one process of the swarm, e.g. 'sitl-1' or 'autopilot-1'."""
+        self.swarm.kill(name)
+
+    def restart(self, name: str) -> None:
+        self.swarm.restart(name)
+
+    # -- what the tlogs say -------------------------------------------------------------------
+
+    def logs(self) -> dict[int, FlightLog]:
+        """Every airship's GCS-link .tlog as written so far (waits for the writer's flush)."""
+        time.sleep(TLOG_FLUSH_WALL_S)
+        o = self.scenario.origin
+        return {a.id: read_flight_log(self.tlog_dir / f"airship-{a.id}.tlog", (o.lat_deg, o.lon_deg, o.alt_m),
+                                      sysid=a.id) for a in self.scenario.airships}
+
+    def statustexts(self, airship_id: int, logs: Optional[dict[int, FlightLog]] = None) -> list[tuple[float, str]]:
+        logs = logs or self.logs()
+        return [(e.t_s, str(e.msg.text)) for e in logs[airship_id].events if e.msg.get_type() == "STATUSTEXT"]
+
+    def errors(self, follower_id: int, formation: Optional[str] = None,
+               logs: Optional[dict[int, FlightLog]] = None) -> FormationErrors:
+        sc = self.scenario
+        name = formation or sc.formation_names[sc.initial_formation_index]
+        row = sc.formation_matrices[sc.formation_index(name)].row(follower_id)
+        logs = logs or self.logs()
+        return formation_errors(logs[follower_id], logs[row.leader_id], row)
+
+    def assert_formation_holds(self, follower_id: int, window_s: tuple[float, float], *,
+                               distance_pct: float, bearing_deg: float, formation: Optional[str] = None,
+                               logs: Optional[dict[int, FlightLog]] = None) -> FormationErrors:
+        """Distance within +-distance_pct of l_d and bearing within +-bearing_deg over the whole
+        window (sim s), as the tlogs show it."""
+        e = self.errors(follower_id, formation, logs)
+        w = (e.t_s >= window_s[0]) & (e.t_s <= window_s[1])
+        if not np.any(w):
+            raise FormationNotHeld(f"airship {follower_id}: no samples in {window_s}")
+        dmax = float(np.max(np.abs(e.distance_pct[w])))
+        bmax = float(np.max(np.abs(e.bearing_deg[w])))
+        if dmax > distance_pct or bmax > bearing_deg:
+            raise FormationNotHeld(
+                f"airship {follower_id} in {window_s[0]:.0f}-{window_s[1]:.0f} s: max |distance error| "
+                f"{dmax:.1f} % (limit {distance_pct}), max |bearing error| {bmax:.1f} deg (limit {bearing_deg})")
+        return e
+
+
+def open_flight(scenario_path: str | Path, run_dir: Path, **kwargs) -> Flight:
+    """Load a scenario and launch its swarm (caller closes)."""
+    return Flight(load_scenario(scenario_path), run_dir, **kwargs).launch()
