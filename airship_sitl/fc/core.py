@@ -213,6 +213,9 @@ class FlightController:
         if t in ("COMMAND_LONG", "COMMAND_INT"):
             self._handle_command(Command.from_msg(m, link))
             return
+        if t in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.current == 2 and not self.mission.upload_in_progress:
+            self._guided_item(m, link)
+            return
         if self.mission.handle(m, link):
             return
         if t in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
@@ -675,6 +678,22 @@ class FlightController:
         self.failsafe = False
         self._set_mode(FlightMode.HOLD)
         self._hold_yaw = None if unset(yaw) else _wrap(yaw)
+
+    def _guided_item(self, m, link: str) -> None:
+        """MISSION_ITEM(_INT) with current = 2: ArduPilot's "guided" goto (MAVProxy `guided` with
+        guided_use_reposition off); flown as DO_REPOSITION with the change-mode flag."""
+        it = MissionItem.from_msg(m)
+        try:
+            if it.frame not in GLOBAL_FRAMES:
+                raise Denied(Reason.OUT_OF_RANGE, f"guided frame {it.frame} unsupported")
+            lat, lon = (math.nan, math.nan) if it.x == 0 and it.y == 0 else (it.x / 1e7, it.y / 1e7)
+            self.op_reposition(math.nan, 1.0, math.nan, lat, lon, it.z, it.frame)
+            result = mav.MAV_MISSION_ACCEPTED
+        except Denied as d:
+            self.outbox.statustext(mav.MAV_SEVERITY_WARNING, f"guided denied: {d.text}", link)
+            result = mav.MAV_MISSION_DENIED
+        self.outbox.send(link, mav.MAVLink_mission_ack_message(
+            m.get_srcSystem(), m.get_srcComponent(), result, getattr(m, "mission_type", 0)))
 
     def op_change_speed(self, speed: float) -> None:
         if unset(speed) or speed == -1.0:

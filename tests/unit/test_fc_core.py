@@ -426,3 +426,18 @@ def test_formation_module_statustext_is_forwarded_to_ground_links() -> None:
     assert ("gcs", "leader 1 lost: holding position") in forwarded
     assert ("api", "leader 1 lost: holding position") in forwarded
     assert all(ln != "companion" for ln, _ in forwarded)
+
+
+def test_guided_mission_item_current_2_repositions() -> None:
+    v = Vehicle(Personality.ARDUPILOT, start_h=10.0)
+    lat, lon, _ = pymap3d.ned2geodetic(80.0, 0.0, 0.0, ORIGIN.lat_deg, ORIGIN.lon_deg, ORIGIN.alt_m)
+    item = lambda z: mav.MAVLink_mission_item_int_message(
+        3, 1, 0, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 16, 2, 1, 0, 0, 0, 0, int(lat * 1e7), int(lon * 1e7), z, 0)
+    v.send(item(12.0))
+    assert v.last("MISSION_ACK").type == mav.MAV_MISSION_DENIED             # disarmed
+    v.cmd(400, 1)
+    v.send(item(12.0))
+    assert v.last("MISSION_ACK").type == mav.MAV_MISSION_ACCEPTED
+    assert v.fc.mode is FlightMode.HOLD and v.fc._hold_target[0] == pytest.approx(80.0, abs=0.01)
+    assert v.fc._hold_target[2] == pytest.approx(-12.0, abs=0.01)
+    assert v.fc.mission.mission == []                                        # not a mission upload
