@@ -96,8 +96,6 @@ class FcConfig:
     def __post_init__(self) -> None:
         if not 1 <= self.sysid <= 254:
             raise ValueError(f"sysid {self.sysid} outside 1..254")
-        if 245 == self.sysid:
-            pass  # allowed, but MAVSDK's own default sysid: avoid in scenarios
 
 
 class FlightController:
@@ -557,7 +555,6 @@ class FlightController:
                 return
             self.armed = True
             self._hold_target = None
-            self._bat_mah = self._bat_mah  # battery keeps its charge across arm cycles
             if self.mode is FlightMode.MISSION:
                 self.sequencer.start()
                 self._mission_events()
@@ -803,7 +800,6 @@ class FlightController:
             self.outbox.statustext(mav.MAV_SEVERITY_WARNING, f"cmd {cmd.command} denied: {text}", cmd.link)
         self.outbox.send(cmd.link, mav.MAVLink_command_ack_message(
             cmd.command, result, 0, int(reason), cmd.src_sys, cmd.src_comp))
-        # Reply messages of REQUEST_MESSAGE were queued before the ACK; MAVLink allows either order.
 
     # ------------------------------------------------------------------ params
     def _param_value(self, d: ParamDef):
