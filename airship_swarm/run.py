@@ -28,6 +28,8 @@ from ground_station.mavlink_client import GcsError, MissionItemInt, VehicleClien
 
 log = logging.getLogger(__name__)
 
+AFTER_COMPLETE_S = 30.0   # sim s flown after MISSION_STATE_COMPLETE before the report
+
 
 @dataclass
 class RunResult:
@@ -88,6 +90,10 @@ def fly(swarm: Swarm, progress=None) -> RunResult:
                 break
             if t >= t_max:
                 break
+        if completed:
+            # The vehicle completes the mission at its acceptance radius; the lead's dynamics
+            # then bring it to rest its stop distance short of the target. Fly that out.
+            swarm.run_until(min(t_max, swarm.sim_time() + AFTER_COMPLETE_S))
         return RunResult(completed, swarm.sim_time(), time.monotonic() - wall0)
     finally:
         for c in clients.values():

@@ -90,6 +90,16 @@ class FormationSet:
                 raise FormationSetError(f"formation '{name}': no row for airship {airship_id}")
 
 
+def upload_id_of(payload: bytes) -> str:
+    """The upload_id of a payload, even of one that is otherwise invalid ('' if unreadable), so
+    that a rejection reaches the uploader."""
+    try:
+        raw = json.loads(payload.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        return ""
+    return str(raw.get("upload_id", "")) if isinstance(raw, Mapping) else ""
+
+
 def ack_payload(upload_id: str, airship_id: int, error: str | None) -> bytes:
     return json.dumps({"upload_id": upload_id, "id": airship_id, "ok": error is None,
                        "error": error or ""}).encode()

@@ -25,7 +25,7 @@ from pymavlink.dialects.v20 import common as mav
 from airship_common.mavlink_ids import MAV_CMD_FORMATION_SWITCH
 from autopilot.controller import (ControllerParams, FormationController, LeaderState, Obstacle,
                                   OwnState, Target)
-from autopilot.formation_set import FormationSet, FormationSetError, ack_payload
+from autopilot.formation_set import FormationSet, FormationSetError, ack_payload, upload_id_of
 from autopilot.transport import FormationTransport
 from autopilot.vehicle import Kinematics, KinematicsDecoder, VehicleLink
 
@@ -90,10 +90,9 @@ class FormationModule:
     # -- formation set and switches -------------------------------------------------------------
 
     def _offer_set(self, payload: bytes) -> None:
-        upload_id = ""
+        upload_id = upload_id_of(payload)
         try:
             fs = FormationSet.from_json(payload)
-            upload_id = fs.upload_id
             fs.check_airship(self.id)
         except FormationSetError as exc:
             self.status.sets_rejected += 1

@@ -40,6 +40,13 @@ def upload_formation_set(bus: SwarmBus, fset: FormationSet, airship_ids: Iterabl
                          timeout_s: float = 10.0) -> UploadResult:
     """Publish `fset` and wait (wall time) for the acknowledgement of every airship in
     `airship_ids`."""
+    return upload_formation_payload(bus, fset.to_json(), fset.upload_id, airship_ids, timeout_s)
+
+
+def upload_formation_payload(bus: SwarmBus, payload: bytes, upload_id: str, airship_ids: Iterable[int],
+                             timeout_s: float = 10.0) -> UploadResult:
+    """Publish a formation-set payload as it is (the airships do the validating) and collect the
+    acknowledgements carrying `upload_id`."""
     want = set(airship_ids)
     got: dict[int, dict] = {}
     cond = threading.Condition()
@@ -49,7 +56,7 @@ def upload_formation_set(bus: SwarmBus, fset: FormationSet, airship_ids: Iterabl
             a = json.loads(sample.payload.to_bytes())
         except ValueError:
             return
-        if a.get("upload_id") != fset.upload_id:
+        if a.get("upload_id") != upload_id:
             return
         with cond:
             got[int(a["id"])] = a
@@ -57,7 +64,7 @@ def upload_formation_set(bus: SwarmBus, fset: FormationSet, airship_ids: Iterabl
 
     sub = bus.session.declare_subscriber(ack_key(bus.swarm_id, "*"), on_ack)
     try:
-        bus.put_formation_set(fset.to_json())
+        bus.put_formation_set(payload)
         deadline = time.monotonic() + timeout_s
         with cond:
             while not want <= set(got) and time.monotonic() < deadline:
@@ -67,4 +74,4 @@ def upload_formation_set(bus: SwarmBus, fset: FormationSet, airship_ids: Iterabl
     accepted = tuple(sorted(i for i, a in got.items() if a.get("ok") and i in want))
     rejected = {i: str(a.get("error", "")) for i, a in got.items() if not a.get("ok") and i in want}
     missing = tuple(sorted(want - set(got)))
-    return UploadResult(fset.upload_id, accepted, rejected, missing)
+    return UploadResult(upload_id, accepted, rejected, missing)
