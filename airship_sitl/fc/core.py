@@ -91,7 +91,7 @@ class FcConfig:
     sensor_range_m: float = 100.0
     airship_radius_m: float = 5.0
     obstacle_sensor: bool = True
-    accept_radius_m: float = 8.0            # the model's station-keeping radius (NAV_ACC_RAD default 1.5x)
+    accept_radius_m: float = 8.0            # the model's station-keeping radius (NAV_ACC_RAD default 2x)
 
     def __post_init__(self) -> None:
         if not 1 <= self.sysid <= 254:
@@ -354,7 +354,7 @@ class FlightController:
             if not self._land_descending:
                 # Stop over the landing point first, then descend (an airship coasts a long way).
                 near = math.hypot(ln - s.p_ned_m[0], le - s.p_ned_m[1]) <= self.params["NAV_ACC_RAD"]
-                if near and s.ground_speed_mps < 1.0:
+                if near and s.ground_speed_mps < 0.25 * self.airship.limits.u_max_mps:
                     self._land_descending = True
                 else:
                     return self._goto((ln, le, self._land_d), self._cruise(), None)
@@ -427,26 +427,28 @@ class FlightController:
             rtl_alt_m=self.params["RTL_RETURN_ALT"],
             landed=lambda: self.landed,
             goto=self._goto,
-            min_acc_rad_m=1.25 * self.cfg.accept_radius_m,
-            ground_speed_mps=lambda: self.airship.state.ground_speed_mps,
+            min_acc_rad_m=2.0 * self.cfg.accept_radius_m,
+            ground_speed_mps=lambda: self.airship.state.ground_speed_mps / max(0.25 * self.airship.limits.u_max_mps, 1e-6),
         )
 
     def _goto(self, target: tuple[float, float, float], speed: float, yaw: Optional[float],
               stop: bool = True, arrive_m: Optional[float] = None) -> Reference:
-        """Guidance to `target` (p_ned m) at `speed` (m/s): within NAV_ACC_RAD station keeping by
-        the low-level position controller; outside, a heading/speed leg along the bearing, the
-        speed reduced by cos^2 of the heading error (the hull turns before it accelerates) and,
-        when the vehicle must stop at the target, by dist / (5 NAV_ACC_RAD) (an airship brakes
-        by drag only)."""
+        """Guidance to `target` (p_ned m) at `speed` (m/s). Flying through: a heading/speed leg
+        along the bearing until within the arrival radius (default NAV_ACC_RAD). Stopping there:
+        the same leg, slowed by dist / (5 x radius) (an airship brakes by drag only), and within
+        2 x radius the low-level position controller's approach and station keeping. Leg speed is
+        reduced by cos^4 of the heading error, so the hull turns before it accelerates."""
         s = self.airship.state
         dn, de = target[0] - float(s.p_ned_m[0]), target[1] - float(s.p_ned_m[1])
         dist = math.hypot(dn, de)
         acc = self.params["NAV_ACC_RAD"] if arrive_m is None else arrive_m
-        if dist <= acc:
+        if dist <= (2.0 * acc if stop else acc):
             return PositionTarget(target, yaw, speed)
         bearing = math.atan2(de, dn)
         err = _wrap(bearing - float(s.rpy_rad[2]))
-        u = speed * max(0.0, math.cos(err)) ** 2
+        # cos^4: a target well off the nose is turned towards at near-zero speed instead of
+        # being orbited at the minimum turn radius (as the low-level position controller does)
+        u = speed * max(0.0, math.cos(err)) ** 4
         if stop:
             u *= min(1.0, dist / (5.0 * acc))
         return HeadingSpeedAltitude(bearing, u, -target[2])

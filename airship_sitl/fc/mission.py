@@ -13,8 +13,8 @@ progress as events the core turns into MISSION_CURRENT / MISSION_ITEM_REACHED / 
 Supported items and what they do (nav items whose x = y = 0 mean "the current position"):
 
 - NAV_WAYPOINT (16): fly to the point at the mission speed; reached within p2 m (0/NaN:
-  NAV_ACC_RAD; never less than 1.25 x the model's station-keeping radius, which is as close as
-  the vehicle can reliably get) horizontally and NAV_ALT_RAD vertically, then hold p1 s.
+  NAV_ACC_RAD; never less than 2 x the model's station-keeping radius: the low-level controller
+  stops re-approaching inside that) horizontally and NAV_ALT_RAD vertically, then hold p1 s.
 - NAV_LOITER_UNLIM (17): fly there and hold forever (the mission stays ACTIVE on it).
 - NAV_LOITER_TURNS (18): an airship does not circle tightly: it holds station for the time
   the p1 turns of radius p3 (0: NAV_ACC_RAD) would take at the mission speed.
@@ -392,6 +392,7 @@ class SequencerContext:
     rtl_alt_m: float
     landed: Callable[[], bool]
     ground_speed_mps: Callable[[], float] = lambda: 0.0
+    """ground speed as a fraction of the speed slow enough to start a landing descent (< 1: slow)"""
     min_acc_rad_m: float = 0.0
     """acceptance radii below this (what the vehicle can station-keep to) are raised to it"""
     goto: Callable[[tuple[float, float, float], float, Optional[float], bool, float], Reference] = (
@@ -519,7 +520,7 @@ class MissionSequencer:
         acc = max(acc, ctx.min_acc_rad_m)
         if cmd == mav.MAV_CMD_NAV_LAND:
             if self._phase == 0:
-                if dh <= ctx.acc_rad_m and ctx.ground_speed_mps() < 1.0:
+                if dh <= ctx.acc_rad_m and ctx.ground_speed_mps() < 1.0:  # (speed / slow-enough speed)
                     self._phase = 1
                     self._target = (tgt[0], tgt[1], ctx.home_ned[2])
                 return ctx.goto(self._target, speed, None, True, ctx.acc_rad_m)

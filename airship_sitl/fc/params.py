@@ -53,7 +53,7 @@ def default_param_defs(
     """The parameter table. Names follow PX4 where PX4 has the same concept (MAVSDK reads
     MIS_TAKEOFF_ALT and RTL_RETURN_ALT by name); `ASH_*` are this simulator's own. Defaults that
     depend on the vehicle scale come from its limits and its station-keeping radius."""
-    acc = max(0.1, 1.5 * accept_radius_m)
+    acc = max(0.1, 2.0 * accept_radius_m)
     alt_rad = max(0.2, 0.375 * accept_radius_m)
     land = max(0.05, min(0.7, 0.5 * climb_max_mps))
     return [

@@ -139,8 +139,10 @@ def test_takeoff_hold_reposition_rtl_land() -> None:
     assert bad.result == mav.MAV_RESULT_DENIED
     ok = v.cmd_int(192, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, -1, 1, 0, NAN, int(lat * 1e7), int(lon * 1e7), 6.0)
     assert ok.result == mav.MAV_RESULT_ACCEPTED
-    v.run(60, until=lambda: np.hypot(*(v.fc.state.p_ned_m[:2] - [25.0, 0.0])) < 2.0)
-    assert np.hypot(*(v.fc.state.p_ned_m[:2] - [25.0, 0.0])) < 2.0
+    acc = v.fc.params["NAV_ACC_RAD"]                  # as close as an airship reliably holds
+    v.run(60, until=lambda: np.hypot(*(v.fc.state.p_ned_m[:2] - [25.0, 0.0])) < acc)
+    assert np.hypot(*(v.fc.state.p_ned_m[:2] - [25.0, 0.0])) < acc
+    assert v.fc.state.p_ned_m[0] > 8.0                # it did move towards the target
     v.fc.params.set("RTL_RETURN_ALT", 6.0)
     assert v.cmd(20).result == mav.MAV_RESULT_ACCEPTED
     v.run(200, until=lambda: not v.fc.armed)
@@ -441,3 +443,20 @@ def test_guided_mission_item_current_2_repositions() -> None:
     assert v.fc.mode is FlightMode.HOLD and v.fc._hold_target[0] == pytest.approx(80.0, abs=0.01)
     assert v.fc._hold_target[2] == pytest.approx(-12.0, abs=0.01)
     assert v.fc.mission.mission == []                                        # not a mission upload
+
+
+def test_indoor_blimp_flies_a_short_mission_with_scaled_defaults() -> None:
+    indoor = MODEL.parent / "indoor_blimp.yaml"
+    clock = ManualClock()
+    airship = Airship.from_model_file(indoor, p0_ned_m=(0.0, 0.0, -1.5))
+    fc = FlightController(airship, clock, FcConfig(sysid=3, origin=ORIGIN, accept_radius_m=0.5))
+    assert fc.params["NAV_ACC_RAD"] == pytest.approx(1.0) and fc.params["MPC_XY_CRUISE"] == pytest.approx(1.2)
+    v = Vehicle.__new__(Vehicle)
+    v.clock, v.airship, v.fc = clock, airship, fc
+    v.client, v.parser, v.log = mav.MAVLink(None, 245, 190), mav.MAVLink(None, 0, 0), []
+    _upload(v, [_wp(0, 4.0, 0.0, 1.5), _wp(1, 4.0, 3.0, 2.0)])
+    v.cmd(400, 1)
+    v.cmd(176, 129, 4, 4)
+    v.run(120, until=lambda: fc.sequencer.state == mav.MISSION_STATE_COMPLETE)
+    assert [m.seq for m in v.msgs("MISSION_ITEM_REACHED")] == [0, 1]
+    assert math.hypot(fc.state.p_ned_m[0] - 4.0, fc.state.p_ned_m[1] - 3.0) < 1.5 * fc.params["NAV_ACC_RAD"]
