@@ -1,0 +1,139 @@
+"""Speed-up of a full scenario at ``--speedup max``: sim seconds per wall second.
+
+Runs the in-process equivalent of ``airship-swarm run configs/scenarios/paper_fig7.yaml --speedup
+max`` (airship_swarm.launcher.Swarm + airship_swarm.run.fly, the same code `run` uses), and prints
+JSON with
+
+- sim seconds per wall second: over the lockstep clock's life (LockstepMaster stats) and over the
+  whole command including start-up and the report;
+- the LockstepMaster stats (mean round trip per tick = tick overhead + the slowest participant's
+  work);
+- CPU seconds and RSS per process type (sitl, autopilot, launcher = this process: router, master,
+  ground station), read from /proc/<pid>/stat and /proc/<pid>/status just before the swarm stops;
+- whether the scenario passed (a fast but failed flight is no result);
+- with ``--profile DIR``: every child runs under cProfile (AIRSHIP_PROFILE_DIR) and the top
+  functions by own time per process type are added. Profiling slows the run; its speed-up is
+  printed but is not the benchmark's figure.
+
+    .venv/bin/python benchmarks/bench_speedup.py [--scenario configs/scenarios/paper_fig7.yaml]
+        [--profile /tmp/prof] [--out /tmp/bench_speedup] [--port-offset 16000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import pstats
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from swarm_bench_util import (DEFAULT_PORT_OFFSET, FIG7, load, lockstep_stats, machine,  # noqa: E402
+                              per_kind, sample_swarm)
+
+
+def top_costs(prof_dir: Path, top: int = 12) -> dict:
+    """Per process type: the functions with the most own time (tottime), summed over all the
+    type's processes, with their share of the type's total profiled time."""
+    out = {}
+    kinds: dict[str, list[Path]] = {}
+    for p in sorted(prof_dir.glob("*.prof")):
+        kinds.setdefault(p.stem.split("-")[0], []).append(p)
+    for kind, files in kinds.items():
+        st = pstats.Stats(*[str(f) for f in files])
+        total = st.total_tt
+        rows = []
+        for (fn, line, name), (_cc, nc, tt, ct, _callers) in st.stats.items():
+            rows.append((tt, ct, nc, f"{Path(fn).name if fn != '~' else ''}:{line}({name})"))
+        rows.sort(reverse=True)
+        out[kind] = {
+            "processes": len(files),
+            "profiled_s_total": round(total, 2),
+            "top_tottime": [{"function": r[3], "tottime_s": round(r[0], 2),
+                             "share": round(r[0] / total, 3) if total else None,
+                             "cumtime_s": round(r[1], 2), "calls": r[2]} for r in rows[:top]],
+        }
+    return out
+
+
+def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | None) -> dict:
+    from airship_swarm.launcher import Swarm, SwarmOptions
+    from airship_swarm.report import build_report
+    from airship_swarm.run import fly
+
+    if profile is not None:
+        profile.mkdir(parents=True, exist_ok=True)
+        for old in profile.glob("*.prof"):
+            old.unlink()
+        os.environ["AIRSHIP_PROFILE_DIR"] = str(profile)
+    else:
+        os.environ.pop("AIRSHIP_PROFILE_DIR", None)
+    sc = load(scenario_path)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tlogs = out_dir / "tlogs"
+    tlogs.mkdir(exist_ok=True)
+    for old in tlogs.glob("*.tlog"):
+        old.unlink()
+    load_before = os.getloadavg()
+    wall0 = time.monotonic()
+    opts = SwarmOptions(speedup=None, run_dir=out_dir, tlog_dir=tlogs, port_offset=port_offset)
+    with Swarm(sc, opts) as swarm:
+        swarm.start()
+        wall_started = time.monotonic()
+        result = fly(swarm)
+        samples = sample_swarm(swarm)
+        assert swarm.master is not None
+        stats = lockstep_stats(swarm.master)
+        clock_wall_s = stats["wall_time_s"]
+    wall_stopped = time.monotonic()
+    report = build_report(sc, tlogs, out_dir)
+    wall_end = time.monotonic()
+    out = {
+        "scenario": str(scenario_path),
+        "airships": len(sc.airships),
+        "profiled": profile is not None,
+        "passed": bool(report.passed),
+        "mission_completed": result.completed,
+        "sim_time_s": round(stats["sim_time_s"], 2),
+        "speedup_clock": round(stats["achieved_speedup"], 2),
+        "speedup_whole_command": round(stats["sim_time_s"] / (wall_end - wall0), 2),
+        "wall_s": {"start_up": round(wall_started - wall0, 2), "clock": round(clock_wall_s, 2),
+                   "stop": round(wall_stopped - wall_started - result.wall_time_s, 2),
+                   "report": round(wall_end - wall_stopped, 2), "total": round(wall_end - wall0, 2)},
+        "lockstep": stats,
+        "mean_round_trip_ms": round(1e3 * stats["mean_round_trip_s"], 3),
+        "cpu_per_process_type": per_kind(samples, clock_wall_s),
+        "load_avg_before": [round(x, 2) for x in load_before],
+        "load_avg_after": [round(x, 2) for x in os.getloadavg()],
+    }
+    if profile is not None:
+        out["profile"] = top_costs(profile)
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", type=Path, default=FIG7)
+    ap.add_argument("--out", type=Path, default=Path("/tmp/bench_speedup"))
+    ap.add_argument("--port-offset", type=int, default=DEFAULT_PORT_OFFSET)
+    ap.add_argument("--profile", type=Path, default=None,
+                    help="also run once under cProfile, profiles into this directory")
+    ap.add_argument("--no-plain", action="store_true", help="only the profiled run")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    runs = []
+    if not args.no_plain:
+        runs.append(run(args.scenario, args.out / "plain", args.port_offset, None))
+    if args.profile is not None:
+        runs.append(run(args.scenario, args.out / "profiled", args.port_offset, args.profile))
+    print(json.dumps({"benchmark": "speedup", "target": ">= 30x sim s per wall s on 2 cores",
+                      "machine": machine(), "runs": runs}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
