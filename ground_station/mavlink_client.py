@@ -22,6 +22,24 @@ PX4_MODES = {"MANUAL": (1, 0), "TAKEOFF": (4, 2), "HOLD": (4, 3), "MISSION": (4,
 BLIMP_MODES = {"LAND": 0, "MANUAL": 1, "HOLD": 3, "RTL": 4, "MISSION": 5, "OFFBOARD": 30}
 
 
+# COMMAND_ACK.result_param2 of a denial (docs/mavlink.md, "Commands").
+DENIAL_REASONS = {1: "NOT_FINITE: a parameter is not finite", 2: "OUT_OF_RANGE", 3: "NOT_ARMED",
+                  4: "WRONG_STATE", 5: "NO_MISSION: no flyable mission",
+                  6: "NO_SETPOINT: no fresh setpoint", 7: "UNKNOWN_MODE", 8: "UNKNOWN_MESSAGE"}
+
+
+def mode_name_of(custom_mode: int, autopilot: int) -> Optional[str]:
+    """The mode name (keys of PX4_MODES / BLIMP_MODES) of a HEARTBEAT's custom_mode, decoded by
+    its autopilot (12 = PX4 encoding, else ArduPilot Blimp numbers); None if unknown."""
+    if autopilot == mav.MAV_AUTOPILOT_PX4:
+        key = ((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF)
+        for n, v in PX4_MODES.items():
+            if v == key or (v[0] == key[0] and key[0] != 4):
+                return n
+        return None
+    return {v: k for k, v in BLIMP_MODES.items()}.get(custom_mode)
+
+
 class GcsError(RuntimeError):
     """A vehicle refused or did not answer; the message says which vehicle and what."""
 
@@ -52,9 +70,11 @@ class VehicleClient:
                                                dialect="common")
         self.conn.mav.robust_parsing = True
         self._hb_sent = 0.0
+        self.latest: dict[str, object] = {}
+        self.last_rx_wall: Optional[float] = None
         self.heartbeat = self.wait("HEARTBEAT", heartbeat_timeout_s,
                                    lambda m: m.get_srcComponent() == FC_COMPONENT_ID,
-                                   what="a HEARTBEAT")
+                                   what="HEARTBEAT")
         self.is_px4 = self.heartbeat.autopilot == mav.MAV_AUTOPILOT_PX4
 
     # -- plumbing -----------------------------------------------------------------------------
@@ -76,12 +96,35 @@ class VehicleClient:
             if left <= 0.0:
                 raise GcsError(f"airship {self.sysid}: no {what or '/'.join(sorted(types))} within {timeout_s:.0f} s")
             msg = self.conn.recv_match(blocking=True, timeout=min(left, 0.2))
-            if msg is None or msg.get_srcSystem() != self.sysid:
+            if msg is None or not self._note(msg):
                 continue
-            if msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == FC_COMPONENT_ID:
-                self.heartbeat = msg
             if msg.get_type() in types and (cond is None or cond(msg)):
                 return msg
+
+    def _note(self, msg) -> bool:
+        """Record a message from this vehicle's flight controller (heartbeat, latest of each
+        type); False for anyone else's."""
+        if msg.get_srcSystem() != self.sysid or msg.get_type() == "BAD_DATA":
+            return False
+        if msg.get_srcComponent() == FC_COMPONENT_ID:
+            self.last_rx_wall = time.monotonic()
+            self.latest[msg.get_type()] = msg
+            if msg.get_type() == "HEARTBEAT":
+                self.heartbeat = msg
+        return True
+
+    def pump(self, max_messages: int = 1000) -> int:
+        """Read what has arrived without blocking (keeps `heartbeat` and `latest` fresh, sends the
+        GCS heartbeat); returns the number of messages read."""
+        self._beat()
+        n = 0
+        while n < max_messages:
+            msg = self.conn.recv_match(blocking=False)
+            if msg is None:
+                break
+            n += 1
+            self._note(msg)
+        return n
 
     def command(self, cmd: int, *params: float, timeout_s: float = 5.0, retries: int = 3) -> None:
         """COMMAND_LONG with retransmission; GcsError unless MAV_RESULT_ACCEPTED."""
@@ -98,7 +141,8 @@ class VehicleClient:
                 continue
             name = mav.enums["MAV_CMD"][cmd].name if cmd in mav.enums["MAV_CMD"] else str(cmd)
             res = mav.enums["MAV_RESULT"][ack.result].name
-            raise GcsError(f"airship {self.sysid}: {name} refused: {res}")
+            why = DENIAL_REASONS.get(getattr(ack, "result_param2", 0) or 0)
+            raise GcsError(f"airship {self.sysid}: {name} refused: {res}" + (f" ({why})" if why else ""))
         raise GcsError(f"airship {self.sysid}: no COMMAND_ACK for command {cmd}")
 
     # -- actions ------------------------------------------------------------------------------
@@ -116,14 +160,7 @@ class VehicleClient:
             self.command(mav.MAV_CMD_DO_SET_MODE, flag, float(BLIMP_MODES[name]))
 
     def mode_name(self) -> Optional[str]:
-        cm = self.heartbeat.custom_mode
-        if self.is_px4:
-            key = ((cm >> 16) & 0xFF, (cm >> 24) & 0xFF)
-            for n, v in PX4_MODES.items():
-                if v == key or (v[0] == key[0] and key[0] != 4):
-                    return n
-            return None
-        return {v: k for k, v in BLIMP_MODES.items()}.get(cm)
+        return mode_name_of(self.heartbeat.custom_mode, self.heartbeat.autopilot)
 
     @property
     def armed(self) -> bool:
