@@ -94,7 +94,8 @@ def test_mavsdk_connect_telemetry_params_and_actions(sitl_factory) -> None:
         # goto 60 m north, 12 m up (AMSL altitude, as MAVSDK sends it)
         lat, lon = ll(60.0, 0.0)
         await act.goto_location(lat, lon, HOME[2] + 12.0, 0.0)
-        await wait_for(lambda: _near(tel, 60.0, 0.0, 12.0), 30)
+        acc = await prm.get_param_float("NAV_ACC_RAD")      # as close as the airship holds station
+        await wait_for(lambda: _near(tel, 60.0, 0.0, 12.0, tol=acc + 1.0), 30)
         await act.hold()
         assert await tel.flight_mode() == FlightMode.HOLD
         # RTL: heads home
