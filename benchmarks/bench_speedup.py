@@ -37,9 +37,15 @@ from swarm_bench_util import (DEFAULT_PORT_OFFSET, FIG7, load, lockstep_stats, m
                               per_kind, sample_swarm)
 
 
+WAITS = ("acquire' of '_thread.lock", "select", "poll", "sleep", "recv_into")
+
+
 def top_costs(prof_dir: Path, top: int = 12) -> dict:
-    """Per process type: the functions with the most own time (tottime), summed over all the
-    type's processes, with their share of the type's total profiled time."""
+    """Per process type, summed over the type's processes: the share of profiled time spent
+    waiting (lock acquire = waiting for the next tick or phase, select/poll/sleep), the functions
+    with the most own time (tottime) outside those waits, and the project functions with the most
+    cumulative time. cProfile (run by the launcher with its default timer) measures wall time:
+    on 2 busy cores, time a process spends descheduled lands in whatever it was running."""
     out = {}
     kinds: dict[str, list[Path]] = {}
     for p in sorted(prof_dir.glob("*.prof")):
@@ -47,16 +53,29 @@ def top_costs(prof_dir: Path, top: int = 12) -> dict:
     for kind, files in kinds.items():
         st = pstats.Stats(*[str(f) for f in files])
         total = st.total_tt
-        rows = []
+        own, cum = [], []
+        wait_s = 0.0
         for (fn, line, name), (_cc, nc, tt, ct, _callers) in st.stats.items():
-            rows.append((tt, ct, nc, f"{Path(fn).name if fn != '~' else ''}:{line}({name})"))
-        rows.sort(reverse=True)
+            label = f"{Path(fn).name if fn != '~' else ''}:{line}({name})"
+            if any(w in name for w in WAITS):
+                wait_s += tt
+                continue
+            own.append((tt, ct, nc, label))
+            if "/work/main/" in fn and "<module>" not in name and "main" != name:
+                cum.append((ct, tt, nc, f"{Path(fn).parent.name}/{Path(fn).name}:{line}({name})"))
+        own.sort(reverse=True)
+        cum.sort(reverse=True)
         out[kind] = {
             "processes": len(files),
             "profiled_s_total": round(total, 2),
+            "waiting_share": round(wait_s / total, 3) if total else None,
             "top_tottime": [{"function": r[3], "tottime_s": round(r[0], 2),
                              "share": round(r[0] / total, 3) if total else None,
-                             "cumtime_s": round(r[1], 2), "calls": r[2]} for r in rows[:top]],
+                             "calls": r[2]} for r in own[:top]],
+            "top_cumtime": [{"function": r[3], "cumtime_s": round(r[0], 2),
+                                     "calls": r[2],
+                                     "ms_per_call": round(1e3 * r[0] / r[2], 3) if r[2] else None}
+                                    for r in cum[:top]],
         }
     return out
 
