@@ -48,7 +48,7 @@ class Airship:
             u_max_mps=lim.u_max_mps, u_min_mps=lim.u_min_mps, climb_max_mps=lim.climb_max_mps,
             yaw_rate_max_radps=math.radians(lim.yaw_rate_max_deg_s),
             T_side_max_n=model.cfg.thrusters.side.T_max_n,
-            T_stern_max_n=model.cfg.thrusters.stern.T_max_n)
+            T_stern_max_n=model.cfg.thrusters.stern.T_max_n, accept_radius_m=lim.accept_radius_m)
         self._args = (model.P, model.M_RB, model.M_A, model.Minv, model.D_L, model.strip_x_m,
                       model.strip_Ddx_m2)
         self.t_s = float(t0_s)

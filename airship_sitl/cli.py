@@ -160,8 +160,8 @@ def _run(args: argparse.Namespace) -> int:
         wind, disturbance = build_environment(load_yaml_model(args.env, WindConfig), args.id, model.tau_max)
     airship = Airship(model, p0_ned_m=p0, yaw0_rad=yaw0, dt_s=args.dt, wind=wind, disturbance=disturbance)
     _warm_up(Airship(model, p0_ned_m=(0.0, 0.0, -10.0), dt_s=args.dt))
-    # The model's station-keeping radius scales the navigation defaults (not in vehicle_api yet).
-    accept_radius_m = float(model.cfg.control.limits.accept_radius_m)
+    # The model's station-keeping radius scales the navigation defaults.
+    accept_radius_m = airship.limits.accept_radius_m
 
     saved: dict = {}
     pfile = None

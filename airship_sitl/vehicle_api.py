@@ -63,6 +63,7 @@ class AirshipLimits:
     yaw_rate_max_radps: float # max yaw rate commanded, rad/s
     T_side_max_n: float       # per vectored thruster, N
     T_stern_max_n: float      # stern thruster, N
+    accept_radius_m: float = 8.0  # radius within which the airship can hold station, m
 
 
 class SimulatedAirship(Protocol):
