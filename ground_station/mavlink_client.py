@@ -192,7 +192,9 @@ class VehicleClient:
             if msg.get_type() == "MISSION_ACK":
                 if msg.type == mav.MAV_MISSION_ACCEPTED:
                     return
-                raise GcsError(f"airship {self.sysid}: mission refused: {mav.enums['MAV_MISSION_RESULT'][msg.type].name}")
+                res = mav.enums["MAV_MISSION_RESULT"][msg.type].name
+                why = self._mission_failure_text()
+                raise GcsError(f"airship {self.sysid}: mission refused: {res}" + (f" ({why})" if why else ""))
             seq = msg.seq
             if not 0 <= seq < n:
                 continue
@@ -200,6 +202,15 @@ class VehicleClient:
             self.conn.mav.mission_item_int_send(
                 self.sysid, FC_COMPONENT_ID, seq, it.frame, it.command, 0, int(it.autocontinue),
                 it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, mav.MAV_MISSION_TYPE_MISSION)
+
+    def _mission_failure_text(self, timeout_s: float = 1.0) -> Optional[str]:
+        """The STATUSTEXT a vehicle of this project sends with a refused upload ("mission upload
+        failed: item 2: frame 1 unsupported ..."), if it comes within timeout_s."""
+        try:
+            st = self.wait("STATUSTEXT", timeout_s, lambda m: "mission upload failed" in str(m.text))
+        except GcsError:
+            return None
+        return str(st.text).split("mission upload failed:", 1)[-1].strip() or None
 
     def close(self) -> None:
         self.conn.close()
