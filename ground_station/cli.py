@@ -33,6 +33,24 @@ class BadInput(ValueError):
     """Input the user can fix: a file, a flag, an unknown airship."""
 
 
+def _positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not v > 0.0 or v != v or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return v
+
+
+def _read(reader: Callable, path: str, *args):
+    """reader(path, ...) with a file that is not UTF-8 text reported as bad input."""
+    try:
+        return reader(path, *args)
+    except UnicodeDecodeError as exc:
+        raise BadInput(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+
+
 # ------------------------------------------------------------------------------------------------
 # Arguments
 # ------------------------------------------------------------------------------------------------
@@ -49,7 +67,7 @@ def _common(p: argparse.ArgumentParser, suppress: bool) -> None:
     p.add_argument("--mavlink", action="append", default=d, metavar="ID=URL",
                    help="MAVLink URL of one airship, e.g. 2=udpin:127.0.0.1:15002 (repeatable; adds to "
                         "or replaces the map's)")
-    p.add_argument("--timeout", type=float, default=argparse.SUPPRESS if suppress else 10.0, metavar="S",
+    p.add_argument("--timeout", type=_positive, default=argparse.SUPPRESS if suppress else 10.0, metavar="S",
                    help="wall seconds to wait for answers (default 10)")
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS if suppress else False,
                    help="show tracebacks of unexpected errors")
@@ -71,13 +89,13 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--no-local-check", action="store_true",
                    help="send the set as written and let the airships judge it")
     m = add("mission", "upload a mission (YAML, QGroundControl .plan, QGC WPL 110) to one airship")
-    m.add_argument("file")
+    m.add_argument("file", help="mission .yaml/.plan/WPL file, or a scenario YAML (its mission)")
     m.add_argument("--airship", type=int, default=None, metavar="ID", help="default: the lead")
     add("start", "arm all; followers OFFBOARD; the lead MISSION and MISSION_START")
     s = add("status", "status table and the lead's mission progress")
     s.add_argument("--watch", action="store_true", help="keep refreshing until Ctrl-C (or --duration)")
-    s.add_argument("--duration", type=float, default=None, metavar="S", help="--watch: stop after S wall s")
-    s.add_argument("--interval", type=float, default=2.0, metavar="S",
+    s.add_argument("--duration", type=_positive, default=None, metavar="S", help="--watch: stop after S wall s")
+    s.add_argument("--interval", type=_positive, default=2.0, metavar="S",
                    help="--watch without a terminal: print a table every S wall s (default 2)")
     for name, what in (("rtl", "RTL (return to launch)"), ("hold", "HOLD (hold position)")):
         r = add(name, f"command {what}, all airships or the given ones")
@@ -219,7 +237,7 @@ def cmd_formations(a: argparse.Namespace) -> int:
     from ground_station.mavlink_client import GcsError
 
     ep = _endpoints(a)
-    ff = read_formation_file(a.file, a.initial)
+    ff = _read(read_formation_file, a.file, a.initial)
 
     def refused_locally(ids) -> bool:
         issues = [] if a.no_local_check else ff.issues(ids)
@@ -264,10 +282,10 @@ def cmd_formations(a: argparse.Namespace) -> int:
 
 def cmd_mission(a: argparse.Namespace) -> int:
     from ground_station.mavlink_client import MissionItemInt
-    from ground_station.mission_files import MissionItem, read_mission
+    from ground_station.mission_files import MissionItem
 
     ep = _endpoints(a)
-    mission = read_mission(a.file)
+    mission = _read(_read_any_mission, a.file)
     warn = []
     target = a.airship
     if target is None or mission.formation_switches():
@@ -305,6 +323,18 @@ def cmd_mission(a: argparse.Namespace) -> int:
         c.close()
     print(f"airship {target}: mission of {len(mission.items)} item(s) from {a.file} accepted")
     return EXIT_OK
+
+
+def _read_any_mission(path: str):
+    """read_mission, plus a scenario YAML's mission (ground_station.scenario_mission)."""
+    from pathlib import Path
+
+    from ground_station.mission_files import load_yaml_document, read_mission
+    from ground_station.scenario_mission import is_scenario_document, read_scenario_mission
+
+    if Path(path).suffix.lower() in (".yaml", ".yml") and is_scenario_document(load_yaml_document(path)[0]):
+        return read_scenario_mission(path)
+    return read_mission(path)
 
 
 def cmd_start(a: argparse.Namespace) -> int:
@@ -435,7 +465,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     }
     try:
         return commands[a.cmd](a)
-    except (BadInput, ConfigError) as exc:
+    except ConfigError as exc:
+        print(str(exc), file=sys.stderr)          # one line per problem, each naming the file
+        return EXIT_BAD_INPUT
+    except BadInput as exc:
         print(f"airship-gcs: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except GcsError as exc:

@@ -1,6 +1,7 @@
-"""`airship-gcs` with bad input: one clear line naming the file/key/line/airship, the documented
-exit status (2 = bad input, 1 = refused or unreachable), never a traceback. Real processes; no
-swarm is needed to reject these."""
+"""What `airship-gcs` reads: bad files, endpoint maps and flags give one clear line naming the
+file/key/line/airship and the documented exit status (2 = bad input, 1 = refused or unreachable),
+never a traceback; a scenario's mission is read as the launcher flies it. Real processes; no
+swarm is needed for these."""
 
 from __future__ import annotations
 
@@ -128,3 +129,24 @@ def test_silent_airship_is_named_not_waited_for_forever(tmp_path: Path) -> None:
     _no_traceback(p)
     assert p.returncode == 1
     assert "airship 1: no HEARTBEAT within 2 s on udpin:127.0.0.1:29901" in p.stderr, p.stderr
+
+
+def test_scenario_mission_is_the_one_the_launcher_flies() -> None:
+    from airship_swarm.scenario import load_scenario
+    from ground_station.scenario_mission import read_scenario_mission
+
+    for path in [PAIR, *sorted((REPO / "configs" / "scenarios").glob("*.yaml"))]:
+        assert read_scenario_mission(path) == load_scenario(path).mission_plan(), path
+
+
+def test_bad_scenario_mission_names_key_and_line(tmp_path: Path) -> None:
+    text = PAIR.read_text().replace("cruise_speed_mps: 2.5\n  items:\n", "cruise_speed_mps: 2.5\n  items:\n"
+                                    "    - formation: wedge\n")
+    bad = tmp_path / "scenario.yaml"
+    bad.write_text(text)
+    line = text.splitlines().index("    - formation: wedge") + 1
+    p = gcs("mission", str(bad), "--airship", "1", "--mavlink", "1=udpin:127.0.0.1:29901")
+    _no_traceback(p)
+    assert p.returncode == 2
+    assert (f"{bad}: mission.items[0].formation: unknown formation 'wedge'; known: column, oblique_right "
+            f"(line {line})") in p.stderr, p.stderr
