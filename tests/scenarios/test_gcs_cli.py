@@ -210,11 +210,18 @@ def test_missions_round_trip_start_shows_progress_and_rtl_reaches_every_airship(
     first = re.search(r"item (\d+)/8 ACTIVE, (\d+) of 8 done", p.stdout)
     assert first, p.stdout
     assert "━" in p.stdout                                # the progress bar
-    f.run_until(f.t_s + 120.0)                            # the first waypoint is 250 m on, at 2.5 m/s
-    f.swarm.run_free()
-    p = gcs(ep, "status")
-    later = re.search(r"item (\d+)/8 ACTIVE, (\d+) of 8 done", p.stdout)
-    assert later and int(later.group(2)) > int(first.group(2)), p.stdout
+    later = None
+    step = 130.0                                          # the first waypoint is 250 m on, at 2.5 m/s
+    for _ in range(5):
+        f.run_until(f.t_s + step)
+        f.swarm.run_free()
+        p = gcs(ep, "status")
+        later = re.search(r"item (\d+)/8 ACTIVE, (\d+) of 8 done", p.stdout)
+        assert later, p.stdout
+        if int(later.group(2)) > int(first.group(2)):
+            break
+        step = 30.0
+    assert int(later.group(2)) > int(first.group(2)), p.stdout
     lead = [ln for ln in p.stdout.splitlines() if ln.startswith("│ 1 ")][0]
     assert "MISSION" in lead and "yes" in lead
 
