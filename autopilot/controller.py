@@ -260,9 +260,9 @@ class ControllerParams:
     dt_s: float = 0.1
     lambda_tar: float = 0.08
     lambda_col: float = 0.25
-    lambda_obl: float = 0.25
-    mu_per_l_d: float = 0.1
-    beta1: float = 0.5
+    lambda_obl: float = 0.5
+    mu_per_l_d: float = 0.25
+    beta1: float = 1.0
     beta2_m: float = 30.0
     obstacle_range_m: float = 100.0
     r_airship_m: float = 5.0
@@ -287,6 +287,9 @@ class ControllerParams:
     h_dot_max_mps: float = 1.5
     separation: float = DEFAULT_SEPARATION
     step_ratio: float = DEFAULT_STEP_RATIO
+    anticipation_s: float = 4.0
+    leader_rate_tau_s: float = 5.0
+    bearing_gain: float = 1.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -303,12 +306,27 @@ class ControllerParams:
             f.name
             for f in fields(self)
             if f.name
-            not in ("v_min_mps", "noise_q_rad2ps", "obstacle_margin_m", "k_v", "sigma_v_mps")
+            not in (
+                "v_min_mps",
+                "noise_q_rad2ps",
+                "obstacle_margin_m",
+                "k_v",
+                "sigma_v_mps",
+                "anticipation_s",
+                "bearing_gain",
+            )
         ]
         for name in positive:
             if getattr(self, name) <= 0.0:
                 raise ParameterError(name, f"{getattr(self, name)!r} must be > 0")
-        for name in ("v_min_mps", "noise_q_rad2ps", "obstacle_margin_m", "k_v"):
+        for name in (
+            "v_min_mps",
+            "noise_q_rad2ps",
+            "obstacle_margin_m",
+            "k_v",
+            "anticipation_s",
+            "bearing_gain",
+        ):
             if getattr(self, name) < 0.0:
                 raise ParameterError(name, f"{getattr(self, name)!r} must be >= 0")
         if self.sigma_v_mps is not None and self.sigma_v_mps <= 0.0:
@@ -393,6 +411,7 @@ class FormationController:
     params: ControllerParams = field(default_factory=ControllerParams)
     airship_id: int | None = None
     _state: ControllerState | None = field(default=None, init=False, repr=False)
+    _r_j_radps: float | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.row.validate(self.airship_id if self.airship_id is not None else -1)
@@ -419,6 +438,7 @@ class FormationController:
     def reset(self) -> None:
         """Forget the dynamical state; the next step starts from the measured state."""
         self._state = None
+        self._r_j_radps = None
 
     def step(
         self,
@@ -453,6 +473,15 @@ class FormationController:
                 own.psi_rad, sp.clip_speed(own.u_mps, p.v_min_mps, p.v_max_mps), own.h_up_m
             )
         s = self._state
+        if isinstance(leader_or_target, LeaderState) and leader_or_target.r_radps is not None:
+            r_meas = leader_or_target.r_radps
+            if self._r_j_radps is None:
+                self._r_j_radps = r_meas
+            else:
+                a = -math.expm1(-dt_s / p.leader_rate_tau_s)
+                self._r_j_radps += a * (r_meas - self._r_j_radps)
+        else:
+            self._r_j_radps = None
 
         repellers = self._repellers(own, leader_or_target, obstacles)
         d_obs = min((r.d_m for r in repellers), default=math.inf)
@@ -552,16 +581,34 @@ class FormationController:
             leader = leader_or_target
             gamma = hd.bearing(own.p_ned_m, leader.p_ned_m)
             l = hd.horizontal_distance(own.p_ned_m, leader.p_ned_m)
+            v_own = own.v_ned_mps or (
+                own.u_mps * math.cos(own.psi_rad),
+                own.u_mps * math.sin(own.psi_rad),
+                0.0,
+            )
+            r_j = 0.0 if self._r_j_radps is None else self._r_j_radps
+            gamma_a, l_a = hd.anticipated_geometry(
+                own.p_ned_m, leader.p_ned_m, v_own, leader.v_ned_mps, p.anticipation_s, r_j
+            )
+            delta = 0.0
+            if row.kind != "line":
+                delta = hd.place_heading_offset(
+                    leader.psi_rad, leader.v_ned_mps, r_j, row.l_d_m, row.dgamma_d_rad
+                )
+                gamma_a = hd.stiffened_bearing(
+                    gamma_a, leader.psi_rad, row.dgamma_d_rad, p.bearing_gain
+                )
+            gamma_a += delta
             rate = hd.f_formation(
                 s.psi_d_rad,
-                gamma,
-                l,
+                gamma_a,
+                l_a,
                 row.l_d_m,
                 row.dgamma_d_rad,
                 p.lambda_col,
                 p.lambda_obl,
                 p.mu_per_l_d * row.l_d_m,
-            )
+            ) + r_j  # the formation place turns with the leader: its attractor moves at r_j
             v_n, v_e = leader.v_ned_mps[0], leader.v_ned_mps[1]
             w_n, w_e = own.drift_ne_mps()
             if row.kind == "line":
@@ -571,7 +618,7 @@ class FormationController:
                     w_n * c + w_e * s_
                 )
                 if leader.r_radps is not None:
-                    v_form += sp.turn_speed_feedforward(leader.r_radps, row.l_d_m, row.dgamma_d_rad)
+                    v_form += sp.turn_speed_feedforward(r_j, row.l_d_m, row.dgamma_d_rad)
             else:
                 course_j = math.atan2(v_e, v_n) if leader.speed_mps > 0.0 else leader.psi_rad
                 v_form = sp.follower_speed(
@@ -580,7 +627,7 @@ class FormationController:
                     row.l_d_m,
                     gamma,
                     course_j,
-                    row.dgamma_d_rad,
+                    row.dgamma_d_rad + delta,
                     p.t2c_form_s,
                     w_n * math.cos(gamma) + w_e * math.sin(gamma),
                 )

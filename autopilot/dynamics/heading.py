@@ -157,6 +157,72 @@ def noise_increment(xi: float, q_rad2ps: float, dt_s: float) -> float:
 # ---------------------------------------------------------------------------------------------
 
 
+def anticipated_geometry(
+    p_i_ned_m: tuple[float, ...],
+    p_j_ned_m: tuple[float, ...],
+    v_i_ned_mps: tuple[float, ...],
+    v_j_ned_mps: tuple[float, ...],
+    t_a_s: float,
+    r_j_radps: float = 0.0,
+) -> tuple[float, float]:
+    """(gamma, l) (rad, m): the leader's bearing and distance as the follower will see them t_a_s
+    seconds ahead if the relative motion goes on (not in the paper; it is the damping of the
+    formation loop, docs/attractor_dynamics.md section 4):
+
+        p_rel' = p_rel + t_a [ (v_j - v_i) - r_j x p_rel ],   p_rel = p_j - p_i (horizontal),
+
+    r_j x p_rel = r_j (-p_rel,e, p_rel,n) is the part of the relative velocity that a formation
+    turning rigidly with its leader (yaw rate r_j, clockwise positive) has at its place: it is
+    taken out, so only the drift off the place is anticipated and a steady turn leaves no bias.
+    t_a_s = 0 gives the measured gamma_i, l_i."""
+    pn = p_j_ned_m[0] - p_i_ned_m[0]
+    pe = p_j_ned_m[1] - p_i_ned_m[1]
+    dn = pn + t_a_s * (v_j_ned_mps[0] - v_i_ned_mps[0] + r_j_radps * pe)
+    de = pe + t_a_s * (v_j_ned_mps[1] - v_i_ned_mps[1] - r_j_radps * pn)
+    return math.atan2(de, dn), math.hypot(dn, de)
+
+
+def place_heading_offset(
+    psi_j: float,
+    v_j_ned_mps: tuple[float, ...],
+    r_j_radps: float,
+    l_d_m: float,
+    dgamma_d: float,
+) -> float:
+    """Heading offset delta (rad) from the leader's heading psi_j along which the follower's
+    formation place moves; not in the paper. The place p_j + d, d = -l_d (cos(psi_j - dgamma_d),
+    sin(psi_j - dgamma_d)), of a formation turning with its leader (yaw rate r_j, clockwise
+    positive) moves at V = v_j + r_j x d, r_j x d = r_j (-d_e, d_n), so
+
+        delta = wrap( atan2(V_e, V_n) - psi_j ) - (leader's own drift angle),   |delta| <= pi/4,
+
+    the leader's drift angle wrap(atan2(v_j,e, v_j,n) - psi_j) being taken out so that straight
+    flight in a crosswind (both airships drift alike) gives 0. A column behind a leader turning
+    right: -atan(r_j l_d / v_j), the place swings to the leader's left; a line: 0, its place only
+    moves faster or slower (speed.turn_speed_feedforward). Added to the column and oblique
+    attractors it removes the pursuit lag r_j l_d / (2 v_j) of eq. 17 in turns. Faded out below
+    |v_j| = 0.5 m/s, where the leader's course means nothing."""
+    dn = -l_d_m * math.cos(psi_j - dgamma_d)
+    de = -l_d_m * math.sin(psi_j - dgamma_d)
+    vn = v_j_ned_mps[0] - r_j_radps * de
+    ve = v_j_ned_mps[1] + r_j_radps * dn
+    v_j = math.hypot(v_j_ned_mps[0], v_j_ned_mps[1])
+    if v_j <= 0.0:
+        return 0.0
+    delta = wrap(math.atan2(ve, vn) - math.atan2(v_j_ned_mps[1], v_j_ned_mps[0]))
+    delta *= min(1.0, v_j / 0.5)
+    return max(-math.pi / 4.0, min(math.pi / 4.0, delta))
+
+
+def stiffened_bearing(gamma: float, psi_j: float, dgamma_d: float, k_gamma: float) -> float:
+    """Bearing (rad) handed to the column / oblique attractors instead of gamma; not in the paper:
+    gamma + k_gamma wrap(gamma - (psi_j - dgamma_d)). psi_j - dgamma_d is the bearing of the leader
+    seen from the formation place, so the bearing error counts (1 + k_gamma) times. Eq. 17 alone
+    (k_gamma = 0) turns the follower by the bearing error itself, which moves it back sideways only
+    at the rate v / l_d (0.08 1/s at 2.5 m/s and 30 m): too slow against turbulence."""
+    return gamma + k_gamma * wrap(gamma - (psi_j - dgamma_d))
+
+
 def f_col(psi: float, gamma: float, lambda_col: float) -> float:
     """Column formation (eq. 17), rad/s: -lambda_col * sin(psi_i - gamma_i). Attractor at gamma_i,
     the direction at which the follower sees its leader (the text after eq. 17 says psi_i; note 4

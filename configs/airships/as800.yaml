@@ -48,7 +48,7 @@ thrusters:
 control:
   bandwidth:              # [E] note section 6: 0.1-0.3 rad/s outdoors, well below 1/tau_T and the pendulum modes
     speed_radps: 0.2
-    heading_radps: 0.15
+    heading_radps: 0.3    # [E] was 0.15: its -32 deg lag at 0.15 rad/s left the line formation's distance loop no margin in turbulence (docs/attractor_dynamics.md section 7)
     altitude_radps: 0.15
   zeta: 1.0
   integral_ratio: 0.1     # Ki = 0.1 wn Kp; an integral gain comparable to Kp gave a +-140 deg heading limit cycle

@@ -22,8 +22,8 @@ from autopilot.dynamics.heading import wrap
 from autopilot.formation import FormationRow
 
 DT = 0.2  # call rate 5 Hz; the controller sub-steps at its own dt_s = 0.1 s
-# configs/airships/as800.yaml: bandwidths heading 0.15, speed 0.2, altitude 0.15 rad/s; limits
-TAU_PSI, TAU_U, TAU_H = 1.0 / 0.15, 1.0 / 0.2, 1.0 / 0.15
+# configs/airships/as800.yaml: bandwidths heading 0.3, speed 0.2, altitude 0.15 rad/s; limits
+TAU_PSI, TAU_U, TAU_H = 1.0 / 0.3, 1.0 / 0.2, 1.0 / 0.15
 YAW_RATE_MAX, U_MAX, CLIMB_MAX = math.radians(6.0), 4.0, 1.5
 V_LEAD = 2.5  # the scenarios' cruise speed
 OMEGA_TURN = 0.004  # rad/s: a 625 m radius turn at 2.5 m/s

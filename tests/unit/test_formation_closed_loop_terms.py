@@ -1,0 +1,90 @@
+"""Properties of the terms the closed loop on the full physics needed beyond the paper
+(autopilot.dynamics.heading: anticipated_geometry, place_heading_offset, stiffened_bearing):
+each vanishes where the paper's formation is already exact, and each has the sign and size its
+derivation says."""
+
+import math
+
+import pytest
+
+from autopilot.dynamics.heading import (
+    anticipated_geometry,
+    bearing,
+    horizontal_distance,
+    place_heading_offset,
+    stiffened_bearing,
+    wrap,
+)
+
+
+def _place(p_j: tuple[float, float], psi_j: float, l_d: float, dgamma: float) -> tuple[float, float]:
+    return (p_j[0] - l_d * math.cos(psi_j - dgamma), p_j[1] - l_d * math.sin(psi_j - dgamma))
+
+
+def test_without_anticipation_or_relative_motion_the_geometry_is_the_measured_one() -> None:
+    p_i, p_j = (3.0, -4.0, 0.0), (30.0, 10.0, 0.0)
+    g, l = anticipated_geometry(p_i, p_j, (2.0, 0.5, 0.0), (2.0, 0.5, 0.0), 4.0)
+    assert g == pytest.approx(bearing(p_i, p_j)) and l == pytest.approx(horizontal_distance(p_i, p_j))
+    g0, l0 = anticipated_geometry(p_i, p_j, (0.0, 3.0, 0.0), (2.0, 0.0, 0.0), 0.0)
+    assert g0 == pytest.approx(bearing(p_i, p_j)) and l0 == pytest.approx(horizontal_distance(p_i, p_j))
+
+
+def test_a_follower_drifting_away_sideways_sees_its_leader_further_ahead() -> None:
+    """Line on the right of a north-flying leader, follower drifting east (away) at 0.5 m/s:
+    4 s ahead the distance is 2 m larger."""
+    p_j, p_i = (0.0, 0.0, 0.0), (0.0, 30.0, 0.0)
+    g, l = anticipated_geometry(p_i, p_j, (2.5, 0.5, 0.0), (2.5, 0.0, 0.0), 4.0)
+    assert l == pytest.approx(32.0)
+    assert g == pytest.approx(-math.pi / 2)
+
+
+@pytest.mark.parametrize("dgamma_deg", [0.0, 45.0, -45.0, 90.0, -90.0])
+def test_a_rigid_turn_at_the_leaders_yaw_rate_is_not_anticipated(dgamma_deg: float) -> None:
+    """Follower exactly at its place, moving with the formation turning at r_j: the anticipated
+    geometry is the measured one, so a steady turn leaves no bias."""
+    r, psi_j, l_d, g = 0.02, 0.3, 30.0, math.radians(dgamma_deg)
+    p_j = (100.0, 50.0)
+    v_j = (2.5 * math.cos(psi_j), 2.5 * math.sin(psi_j))
+    p_i = _place(p_j, psi_j, l_d, g)
+    d = (p_i[0] - p_j[0], p_i[1] - p_j[1])
+    v_i = (v_j[0] - r * d[1], v_j[1] + r * d[0])
+    ga, la = anticipated_geometry((*p_i, 0.0), (*p_j, 0.0), (*v_i, 0.0), (*v_j, 0.0), 4.0, r)
+    assert la == pytest.approx(l_d)
+    assert wrap(ga - (psi_j - g)) == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("dgamma_deg", [0.0, 30.0, -45.0, 90.0, -90.0])
+def test_straight_flight_needs_no_heading_offset_even_in_a_crosswind(dgamma_deg: float) -> None:
+    psi_j = 0.4
+    crab = math.radians(8.0)  # ground velocity 8 deg off the heading
+    v_j = (2.5 * math.cos(psi_j + crab), 2.5 * math.sin(psi_j + crab), 0.0)
+    assert place_heading_offset(psi_j, v_j, 0.0, 30.0, math.radians(dgamma_deg)) == pytest.approx(0.0)
+
+
+def test_the_column_place_swings_to_the_outside_of_a_turn_by_atan_r_l_over_v() -> None:
+    r, v, l_d = 0.01, 2.5, 30.0
+    delta = place_heading_offset(0.0, (v, 0.0, 0.0), r, l_d, 0.0)
+    assert delta == pytest.approx(-math.atan(r * l_d / v))
+    assert place_heading_offset(0.0, (v, 0.0, 0.0), -r, l_d, 0.0) == pytest.approx(-delta)
+
+
+@pytest.mark.parametrize("dgamma_deg", [90.0, -90.0])
+def test_the_line_place_only_changes_speed_in_a_turn(dgamma_deg: float) -> None:
+    delta = place_heading_offset(0.0, (2.5, 0.0, 0.0), 0.02, 30.0, math.radians(dgamma_deg))
+    assert delta == pytest.approx(0.0, abs=1e-12)
+
+
+def test_the_heading_offset_fades_out_for_a_leader_at_rest_and_is_capped() -> None:
+    assert place_heading_offset(0.0, (0.0, 0.0, 0.0), 0.05, 30.0, 0.0) == 0.0
+    assert abs(place_heading_offset(0.0, (0.1, 0.0, 0.0), 0.05, 30.0, 0.0)) <= math.pi / 4 + 1e-12
+    assert place_heading_offset(0.0, (2.5, 0.0, 0.0), 1.0, 30.0, 0.0) == pytest.approx(-math.pi / 4)
+
+
+@pytest.mark.parametrize("dgamma_deg", [0.0, 45.0, -45.0])
+def test_the_stiffened_bearing_is_gamma_at_the_place_and_counts_the_error_twice(dgamma_deg: float) -> None:
+    psi_j, g = 0.2, math.radians(dgamma_deg)
+    at_place = psi_j - g
+    assert stiffened_bearing(at_place, psi_j, g, 1.0) == pytest.approx(at_place)
+    err = math.radians(3.0)
+    assert stiffened_bearing(at_place + err, psi_j, g, 1.0) == pytest.approx(at_place + 2 * err)
+    assert stiffened_bearing(at_place + err, psi_j, g, 0.0) == pytest.approx(at_place + err)
