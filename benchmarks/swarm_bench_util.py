@@ -44,11 +44,15 @@ def mem_available_gb() -> float:
 
 @dataclass
 class ProcSample:
-    """One process read from /proc: CPU seconds (user + system) and resident memory (MiB)."""
+    """One process read from /proc: CPU seconds (user + system), resident memory (MiB) and
+    proportional set size (MiB: shared pages divided among the processes sharing them, so the
+    PSS of all processes adds up to the memory they really use; RSS counts shared libraries in
+    every process)."""
 
     pid: int
     cpu_s: float
     rss_mib: float
+    pss_mib: float = float("nan")
 
 
 def read_proc(pid: int) -> Optional[ProcSample]:
@@ -65,7 +69,14 @@ def read_proc(pid: int) -> Optional[ProcSample]:
     for line in status.splitlines():
         if line.startswith("VmRSS:"):
             rss_kb = int(line.split()[1])
-    return ProcSample(pid, cpu, rss_kb / 1024.0)
+    pss_kb = float("nan")
+    try:
+        for line in Path(f"/proc/{pid}/smaps_rollup").read_text().splitlines():
+            if line.startswith("Pss:"):
+                pss_kb = int(line.split()[1])
+    except (FileNotFoundError, ProcessLookupError, PermissionError):
+        pass
+    return ProcSample(pid, cpu, rss_kb / 1024.0, pss_kb / 1024.0)
 
 
 def sample_swarm(swarm) -> dict[str, ProcSample]:
@@ -93,15 +104,17 @@ def per_kind(samples: dict[str, ProcSample], wall_s: float,
     kinds: dict[str, list[tuple[float, float]]] = {}
     for name, s in samples.items():
         cpu = s.cpu_s - (base[name].cpu_s if base and name in base else 0.0)
-        kinds.setdefault(kind_of(name), []).append((cpu, s.rss_mib))
+        kinds.setdefault(kind_of(name), []).append((cpu, s.rss_mib, s.pss_mib))
     out = {}
     for k, v in sorted(kinds.items()):
-        cpus = [c for c, _ in v]
-        rss = [r for _, r in v]
+        cpus = [c for c, _, _ in v]
+        rss = [r for _, r, _ in v]
+        pss = [p for _, _, p in v]
         out[k] = {"processes": len(v), "cpu_s_total": round(sum(cpus), 2),
                   "cpu_s_mean": round(sum(cpus) / len(v), 3),
                   "cores_used_total": round(sum(cpus) / wall_s, 3) if wall_s > 0 else None,
-                  "rss_mib_mean": round(sum(rss) / len(v), 1), "rss_mib_max": round(max(rss), 1)}
+                  "rss_mib_mean": round(sum(rss) / len(v), 1), "rss_mib_max": round(max(rss), 1),
+                  "pss_mib_mean": round(sum(pss) / len(v), 1)}
     return out
 
 
