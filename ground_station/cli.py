@@ -381,6 +381,8 @@ def cmd_mode(a: argparse.Namespace, mode: str) -> int:
     def command(c) -> str:
         was = c.mode_name() or str(c.heartbeat.custom_mode)
         c.set_mode(mode)
+        if c.mode_name() == mode:          # the vehicle sends a HEARTBEAT at once on a mode change
+            return f"(was {was})"
         try:
             c.wait("HEARTBEAT", min(a.timeout, 3.0), lambda m: c.mode_name() == mode,
                    what=f"HEARTBEAT in {mode}")

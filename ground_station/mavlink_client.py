@@ -60,6 +60,9 @@ class MissionItemInt:
     z: float
 
 
+_ANY = ("*",)     # wait(): any message type (the condition decides)
+
+
 class VehicleClient:
     """A MAVLink connection to vehicle `sysid` as the ground station (system 255)."""
 
@@ -72,9 +75,18 @@ class VehicleClient:
         self._hb_sent = 0.0
         self.latest: dict[str, object] = {}
         self.last_rx_wall: Optional[float] = None
-        self.heartbeat = self.wait("HEARTBEAT", heartbeat_timeout_s,
-                                   lambda m: m.get_srcComponent() == FC_COMPONENT_ID,
-                                   what="HEARTBEAT")
+        asked = []
+
+        def first_heartbeat(m) -> bool:
+            # HEARTBEAT comes at 1 Hz wall; once the vehicle is heard (a udpin link can send only
+            # then), ask for one at once instead of waiting up to a second for it.
+            if not asked:
+                asked.append(True)
+                self.conn.mav.command_long_send(self.sysid, FC_COMPONENT_ID, mav.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                float(mav.MAVLINK_MSG_ID_HEARTBEAT), 0, 0, 0, 0, 0, 0)
+            return m.get_type() == "HEARTBEAT" and m.get_srcComponent() == FC_COMPONENT_ID
+
+        self.heartbeat = self.wait(("HEARTBEAT", *_ANY), heartbeat_timeout_s, first_heartbeat, what="HEARTBEAT")
         self.is_px4 = self.heartbeat.autopilot == mav.MAV_AUTOPILOT_PX4
 
     # -- plumbing -----------------------------------------------------------------------------
@@ -98,7 +110,7 @@ class VehicleClient:
             msg = self.conn.recv_match(blocking=True, timeout=min(left, 0.2))
             if msg is None or not self._note(msg):
                 continue
-            if msg.get_type() in types and (cond is None or cond(msg)):
+            if (msg.get_type() in types or _ANY[0] in types) and (cond is None or cond(msg)):
                 return msg
 
     def _note(self, msg) -> bool:
