@@ -407,15 +407,21 @@ def cmd_status(a: argparse.Namespace) -> int:
 
     from ground_station.monitor import SwarmMonitor
 
+    from ground_station.mavlink_client import GcsError
+
     ep = _endpoints(a)
-    ids = _airship_ids(ep)
     console = Console()
     if not console.is_terminal:
         console = Console(width=max(console.width, 132))   # a pipe or file: keep every column whole
     with open_bus(ep, min(a.timeout, 5.0)) as bus:
+        # Without MAVLink URLs: the airships present on Zenoh, as their formation modules see them.
+        ids = list(ep.airships) or sorted(bus.present(timeout_s=min(a.timeout, 3.0)))
+        if not ids:
+            raise GcsError(f"no airships known and none present on swarm '{ep.swarm_id}' at "
+                           f"{', '.join(ep.bus)}")
         fset = current_formation_set(bus)
         lead = None if fset is None else fset.matrices[0].lead_id
-        clients, errors = connect(ep, ids, min(a.timeout, 5.0), keep_going=True)
+        clients, errors = connect(ep, list(ep.airships), min(a.timeout, 5.0), keep_going=True)
         mon = SwarmMonitor(ids, clients, bus, lead, unreachable=errors)
         title = f"swarm '{ep.swarm_id}'"
         try:

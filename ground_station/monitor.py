@@ -155,7 +155,9 @@ class SwarmMonitor:
         parts: list[Any] = [t]
         p = self.progress()
         if self.lead_id is not None:
-            if p is None:
+            if p is None and self.lead_id not in self.clients:
+                parts.append(Text(f"mission (lead {self.lead_id}): no MAVLink link to the lead"))
+            elif p is None:
                 parts.append(Text(f"mission (lead {self.lead_id}): no MISSION_CURRENT yet"))
             elif p.total == 0:
                 parts.append(Text(f"mission (lead {p.airship_id}): no mission ({p.state})"))

@@ -32,9 +32,9 @@ PORT_OFFSET = 26000          # UDP 40550..42154: clear of the integration suite'
 pytestmark = pytest.mark.slow
 
 
-def gcs(endpoints: Path, *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    p = subprocess.run([str(GCS), "--endpoints", str(endpoints), *args], capture_output=True, text=True,
-                       timeout=timeout, cwd=REPO)
+def gcs(endpoints: Path | None, *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    where = ["--endpoints", str(endpoints)] if endpoints is not None else []
+    p = subprocess.run([str(GCS), *where, *args], capture_output=True, text=True, timeout=timeout, cwd=REPO)
     assert "Traceback" not in p.stderr, p.stderr
     return p
 
@@ -112,7 +112,9 @@ def heartbeat(url: str, sysid: int, timeout_s: float = 5.0):
 
 def test_formation_uploads_accepted_and_invalid_sets_rejected_without_change(flight, tmp_path: Path) -> None:
     f, ep = launch(flight, tmp_path)
-    p = gcs(ep, "formations", str(PAIR), "--initial", "oblique_right")
+    # Zenoh only (no endpoint map, no MAVLink): the swarm is whoever is present on the bus.
+    bus = ["--bus", f.swarm.endpoint, "--swarm", f.swarm.opts.swarm_id]
+    p = gcs(None, *bus, "formations", str(PAIR), "--initial", "oblique_right")
     assert p.returncode == 0, p.stderr
     assert "airship 1: accepted" in p.stdout and "airship 2: accepted" in p.stdout
 
@@ -156,10 +158,11 @@ def test_formation_uploads_accepted_and_invalid_sets_rejected_without_change(fli
     for i in (1, 2):
         texts = [s for _, s in f.statustexts(i, logs)]
         assert sum(s.startswith("formation set rejected") for s in texts) == 2, texts
-    p = gcs(ep, "status")
-    assert p.returncode == 0, p.stderr
-    rows = [ln for ln in p.stdout.splitlines() if re.match(r"^│ [12] ", ln)]
-    assert len(rows) == 2 and all("oblique_right" in r for r in rows), p.stdout
+    for where in ((ep,), (None, *bus)):                   # with MAVLink, and Zenoh only
+        p = gcs(*where, "status")
+        assert p.returncode == 0, p.stderr
+        rows = [ln for ln in p.stdout.splitlines() if re.match(r"^│ [12] ", ln)]
+        assert len(rows) == 2 and all("oblique_right" in r for r in rows), p.stdout
 
 
 def test_missions_round_trip_start_shows_progress_and_rtl_reaches_every_airship(flight, tmp_path: Path) -> None:
