@@ -15,6 +15,11 @@ Per step:
 - follower (pass its leader's LeaderState): d psi/dt = f_col | f_oblique (line = oblique at
   +-90 deg) + sum f_obs (+ noise), dv/dt = g_obs + g_form with v_d,form from eq. 18 corrected
   (column, oblique) or eq. 25 reconstructed (line), dh/dt = -lambda_z (h - (h_leader + dh)).
+- Followers, beyond the paper (docs/attractor_dynamics.md section 4): the formation attractor is
+  evaluated at the leader's bearing and distance anticipated ``anticipation_s`` ahead (damping),
+  column and oblique bearings count ``bearing_gain`` times more, and in turns the attractor is
+  turned by the heading offset of the formation place and moves at the leader's (filtered) yaw
+  rate.
 - Obstacles: whatever the caller passes (fixed obstacles and the other airships). The own leader
   is added as a repeller only when closer than ``leader_avoid_ratio`` * l_d or when it flies
   toward the follower (|psi_j - gamma| > 90 deg, the follower is ahead of it), so it does not push
@@ -229,10 +234,12 @@ class ControllerParams:
 
     dt_s: largest integration step; longer ``step`` calls are split into sub-steps.
     lambda_tar: lead target attractor strength (tau_tar = 12.5 s).
-    lambda_col, lambda_obl: column / oblique (and line) attractor strengths (tau = 4 s; oblique
-        relaxes at lambda_obl/sqrt(2) at l = l_d).
-    mu_per_l_d: oblique distance scale mu = mu_per_l_d * l_d (eq. 22; note: mu ~ 0.1 l_d).
-    beta1: lambda_obs,max, repeller strength at contact (tau_obs,min = 2 s).
+    lambda_col, lambda_obl: column / oblique (and line) attractor strengths (tau = 4 s and 2 s;
+        the oblique relaxes at lambda_obl/sqrt(2) = 0.35 1/s at l = l_d).
+    mu_per_l_d: oblique distance scale mu = mu_per_l_d * l_d (eq. 22; the note's 0.1 l_d makes the
+        line's distance loop v/(2 mu) = 0.42 1/s at 2.5 m/s, faster than the airship turns;
+        0.25 l_d gives 0.17 1/s, half the oblique heading rate).
+    beta1: lambda_obs,max, repeller strength at contact (tau_obs,min = 1 s; 2 x lambda_obl).
     beta2_m: decay length of repeller strength with clearance (IECON eq. 2).
     obstacle_range_m: d_max, repellers beyond this clearance are off.
     r_airship_m: own hull half-width, added to obstacle clearance and width (IECON eq. 3).
@@ -255,6 +262,17 @@ class ControllerParams:
         followers can catch up.
     lambda_z: altitude attractor strength (eq. 16); h_dot_max_mps: limit on d h_d/dt.
     separation, step_ratio: minimum ratios of the time-scale rules (dynamics.timescales).
+    anticipation_s: followers evaluate their formation attractor at the leader's bearing and
+        distance anticipated this far ahead from the relative ground velocity (the formation turn
+        taken out; heading.anticipated_geometry): the damping of the loop heading -> sideways
+        motion -> distance/bearing -> heading, which the airship's heading lag leaves without
+        phase margin. 0 = the paper's measured gamma, l.
+    leader_rate_tau_s: time constant (s) of the low-pass on LeaderState.r_radps (turbulence makes
+        the leader's yaw rate jitter by ~0.003 rad/s); the filtered rate feeds the turn terms.
+    bearing_gain: column / oblique followers steer by (1 + bearing_gain) times their bearing
+        error (heading.stiffened_bearing); 0 = eq. 17/19-24 alone.
+    place_sigma: width of heading.place_proximity (rad of bearing error, and fraction of l_d of
+        distance error): the turn terms and bearing_gain act near the formation place only.
     """
 
     dt_s: float = 0.1
@@ -290,6 +308,7 @@ class ControllerParams:
     anticipation_s: float = 4.0
     leader_rate_tau_s: float = 5.0
     bearing_gain: float = 1.0
+    place_sigma: float = 0.35
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -586,7 +605,12 @@ class FormationController:
                 own.u_mps * math.sin(own.psi_rad),
                 0.0,
             )
-            r_j = 0.0 if self._r_j_radps is None else self._r_j_radps
+            # The turn terms and the stiffening assume the follower is near its place (a rigid
+            # formation); far from it (after a switch, behind a manoeuvring leader) they fade out.
+            near = hd.place_proximity(
+                gamma, l, leader.psi_rad, row.l_d_m, row.dgamma_d_rad, p.place_sigma
+            )
+            r_j = near * (0.0 if self._r_j_radps is None else self._r_j_radps)
             gamma_a, l_a = hd.anticipated_geometry(
                 own.p_ned_m, leader.p_ned_m, v_own, leader.v_ned_mps, p.anticipation_s, r_j
             )
@@ -596,7 +620,7 @@ class FormationController:
                     leader.psi_rad, leader.v_ned_mps, r_j, row.l_d_m, row.dgamma_d_rad
                 )
                 gamma_a = hd.stiffened_bearing(
-                    gamma_a, leader.psi_rad, row.dgamma_d_rad, p.bearing_gain
+                    gamma_a, leader.psi_rad, row.dgamma_d_rad, near * p.bearing_gain
                 )
             gamma_a += delta
             rate = hd.f_formation(

@@ -223,6 +223,20 @@ def stiffened_bearing(gamma: float, psi_j: float, dgamma_d: float, k_gamma: floa
     return gamma + k_gamma * wrap(gamma - (psi_j - dgamma_d))
 
 
+def place_proximity(
+    gamma: float, l_m: float, psi_j: float, l_d_m: float, dgamma_d: float, sigma: float
+) -> float:
+    """How near the follower is to its formation place, in (0, 1]; not in the paper:
+    exp(-(e_b^2 + e_l^2) / (2 sigma^2)), e_b = wrap(psi_j - gamma - dgamma_d) the bearing error
+    (rad), e_l = (l - l_d)/l_d the distance error. 1 at the place; below 0.01 beyond about
+    3 sigma. Weights the terms that assume a rigid formation (turn terms, stiffened bearing), so a
+    follower far from its place (after a formation switch, behind a manoeuvring leader) flies by
+    the paper's attractors alone."""
+    e_b = wrap(psi_j - gamma - dgamma_d)
+    e_l = (l_m - l_d_m) / l_d_m
+    return math.exp(-(e_b * e_b + e_l * e_l) / (2.0 * sigma * sigma))
+
+
 def f_col(psi: float, gamma: float, lambda_col: float) -> float:
     """Column formation (eq. 17), rad/s: -lambda_col * sin(psi_i - gamma_i). Attractor at gamma_i,
     the direction at which the follower sees its leader (the text after eq. 17 says psi_i; note 4

@@ -1,8 +1,8 @@
 """Closed loop on the full 6-DOF physics (issue 4, "Must show"): two airships, each an
 ``airship_sitl.airship.Airship`` (configs/airships/as800.yaml physics and low-level control) in
-MIL-F-8785C wind with Dryden turbulence, each driven by its own ``FormationController`` called every
-0.1 s of sim time like the formation module. The lead flies to targets at the scenarios' 2.5 m/s;
-the follower keeps a column, an oblique on each side or a line on each side of it.
+MIL-F-8785C wind with Dryden turbulence, each driven by its own ``FormationController`` called
+every 0.1 s of sim time like the formation module. The lead flies to targets at the scenarios'
+2.5 m/s; the follower keeps a column, an oblique on each side or a line on each side of it.
 
 Flight (one per formation, shared by the tests of that formation):
 - 0-120 s: the lead flies straight north; the follower starts at rest 20 % too far from its place.
@@ -11,8 +11,8 @@ Flight (one per formation, shared by the tests of that formation):
 
 Errors: distance (l - l_d)/l_d and bearing wrap((psi_L - gamma) - dgamma_d), gamma the NED bearing
 follower -> leader. Settling time: from the segment's start to the last sample outside 5 % / 5 deg
-in that segment. Each test asserts the settling time and that the errors stay within 5 % / 5 deg over
-the last HOLD_S of its segment, and that the follower is on the side the sign convention says.
+in that segment. Each test asserts the settling time and that the errors stay within 5 % / 5 deg
+over the last HOLD_S of its segment, and that the follower is on the side the sign convention says.
 Run with -s to see the measured numbers.
 """
 
@@ -28,7 +28,13 @@ from airship_sitl.airship import Airship
 from airship_sitl.control.references import HeadingSpeedAltitude
 from airship_sitl.environment.config import WindConfig, build_environment
 from airship_sitl.physics.params import load_airship_model
-from autopilot.controller import ControllerParams, FormationController, LeaderState, OwnState, Target
+from autopilot.controller import (
+    ControllerParams,
+    FormationController,
+    LeaderState,
+    OwnState,
+    Target,
+)
 from autopilot.formation import FormationMatrix
 
 MODEL = "configs/airships/as800.yaml"
@@ -62,7 +68,8 @@ class Flight:
     def settling_time(self, t0: float, t1: float) -> float:
         """Time (s) from t0 until the errors stay within 5 % / 5 deg up to t1."""
         seg = (self.t >= t0) & (self.t < t1)
-        bad = seg & ((np.abs(self.dist_err) > DIST_TOL) | (np.abs(self.bear_err_deg) > BEAR_TOL_DEG))
+        out = (np.abs(self.dist_err) > DIST_TOL) | (np.abs(self.bear_err_deg) > BEAR_TOL_DEG)
+        bad = seg & out
         idx = np.flatnonzero(bad)
         return 0.0 if idx.size == 0 else float(self.t[idx[-1]] + DT_MODULE - t0)
 
@@ -83,7 +90,9 @@ def _ref(r) -> HeadingSpeedAltitude:
                                 r.h_dot_ff_mps)
 
 
-def fly(dgamma_deg: float, wind_cfg: WindConfig = WIND, params: ControllerParams | None = None) -> Flight:
+def fly(
+    dgamma_deg: float, wind_cfg: WindConfig = WIND, params: ControllerParams | None = None
+) -> Flight:
     """Lead + one follower at dgamma_deg, l_d = 30 m, on the full physics in wind and turbulence."""
     model = load_airship_model(MODEL)
     matrix = FormationMatrix.from_rows([

@@ -12,21 +12,26 @@ from autopilot.dynamics.heading import (
     bearing,
     horizontal_distance,
     place_heading_offset,
+    place_proximity,
     stiffened_bearing,
     wrap,
 )
 
 
-def _place(p_j: tuple[float, float], psi_j: float, l_d: float, dgamma: float) -> tuple[float, float]:
+def _place(
+    p_j: tuple[float, float], psi_j: float, l_d: float, dgamma: float
+) -> tuple[float, float]:
     return (p_j[0] - l_d * math.cos(psi_j - dgamma), p_j[1] - l_d * math.sin(psi_j - dgamma))
 
 
 def test_without_anticipation_or_relative_motion_the_geometry_is_the_measured_one() -> None:
     p_i, p_j = (3.0, -4.0, 0.0), (30.0, 10.0, 0.0)
     g, l = anticipated_geometry(p_i, p_j, (2.0, 0.5, 0.0), (2.0, 0.5, 0.0), 4.0)
-    assert g == pytest.approx(bearing(p_i, p_j)) and l == pytest.approx(horizontal_distance(p_i, p_j))
+    assert g == pytest.approx(bearing(p_i, p_j))
+    assert l == pytest.approx(horizontal_distance(p_i, p_j))
     g0, l0 = anticipated_geometry(p_i, p_j, (0.0, 3.0, 0.0), (2.0, 0.0, 0.0), 0.0)
-    assert g0 == pytest.approx(bearing(p_i, p_j)) and l0 == pytest.approx(horizontal_distance(p_i, p_j))
+    assert g0 == pytest.approx(bearing(p_i, p_j))
+    assert l0 == pytest.approx(horizontal_distance(p_i, p_j))
 
 
 def test_a_follower_drifting_away_sideways_sees_its_leader_further_ahead() -> None:
@@ -58,7 +63,8 @@ def test_straight_flight_needs_no_heading_offset_even_in_a_crosswind(dgamma_deg:
     psi_j = 0.4
     crab = math.radians(8.0)  # ground velocity 8 deg off the heading
     v_j = (2.5 * math.cos(psi_j + crab), 2.5 * math.sin(psi_j + crab), 0.0)
-    assert place_heading_offset(psi_j, v_j, 0.0, 30.0, math.radians(dgamma_deg)) == pytest.approx(0.0)
+    delta = place_heading_offset(psi_j, v_j, 0.0, 30.0, math.radians(dgamma_deg))
+    assert delta == pytest.approx(0.0)
 
 
 def test_the_column_place_swings_to_the_outside_of_a_turn_by_atan_r_l_over_v() -> None:
@@ -81,10 +87,27 @@ def test_the_heading_offset_fades_out_for_a_leader_at_rest_and_is_capped() -> No
 
 
 @pytest.mark.parametrize("dgamma_deg", [0.0, 45.0, -45.0])
-def test_the_stiffened_bearing_is_gamma_at_the_place_and_counts_the_error_twice(dgamma_deg: float) -> None:
+def test_the_stiffened_bearing_is_gamma_at_the_place_and_counts_the_error_twice(
+    dgamma_deg: float,
+) -> None:
     psi_j, g = 0.2, math.radians(dgamma_deg)
     at_place = psi_j - g
     assert stiffened_bearing(at_place, psi_j, g, 1.0) == pytest.approx(at_place)
     err = math.radians(3.0)
     assert stiffened_bearing(at_place + err, psi_j, g, 1.0) == pytest.approx(at_place + 2 * err)
     assert stiffened_bearing(at_place + err, psi_j, g, 0.0) == pytest.approx(at_place + err)
+
+
+@pytest.mark.parametrize("dgamma_deg", [0.0, 45.0, -90.0])
+def test_place_proximity_is_one_at_the_place_and_fades_with_bearing_and_distance_error(
+    dgamma_deg: float,
+) -> None:
+    psi_j, g, l_d, sigma = 0.3, math.radians(dgamma_deg), 30.0, 0.35
+    at_place = psi_j - g
+    assert place_proximity(at_place, l_d, psi_j, l_d, g, sigma) == pytest.approx(1.0)
+    one_sigma = place_proximity(at_place + sigma, l_d, psi_j, l_d, g, sigma)
+    assert one_sigma == pytest.approx(math.exp(-0.5))
+    assert place_proximity(at_place, l_d * (1 + sigma), psi_j, l_d, g, sigma) == pytest.approx(
+        math.exp(-0.5)
+    )
+    assert place_proximity(at_place + math.pi, l_d, psi_j, l_d, g, sigma) < 1e-10
