@@ -148,6 +148,13 @@ def test_formation_uploads_accepted_and_invalid_sets_rejected_without_change(fli
     assert all(f"airship {i}: rejected: formation 'ring':" in p.stdout for i in (1, 2)), p.stdout
     assert p.stdout.count("rule: every leader chain ends at the lead (no cycles)") == 2, p.stdout
 
+    # An airship of the map that never answers (nobody flies airship 3) fails the upload too.
+    p = gcs(ep, "--mavlink", "3=udpin:127.0.0.1:41003", "--timeout", "2", "formations", str(PAIR),
+            "--initial", "oblique_right", "--no-local-check")
+    assert p.returncode == 1
+    assert "airship 3: no answer within 2 s" in p.stdout and "airship 1: accepted" in p.stdout, p.stdout
+    assert "not accepted by airship(s) 3" in p.stderr
+
     # The airships keep what they had: the modules still fly oblique_right, and say they refused.
     status = module_status(f, 2.5)
     for i in (1, 2):
