@@ -19,10 +19,11 @@ os.environ.setdefault("MAVLINK20", "1")
 
 import argparse
 import contextlib
+import math
 import sys
 import time
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from typing import Callable, Iterator, Optional, Sequence
 
 from airship_common.config import ConfigError
 
@@ -38,7 +39,7 @@ def _positive(text: str) -> float:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not v > 0.0 or v != v or v == float("inf"):
+    if not (math.isfinite(v) and v > 0.0):
         raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
     return v
 
@@ -48,29 +49,57 @@ def _read(reader: Callable, path: str, *args):
     try:
         return reader(path, *args)
     except UnicodeDecodeError as exc:
-        raise BadInput(f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+        raise BadInput(
+            f"{path}: not a UTF-8 text file ({exc.reason} at byte {exc.start})"
+        ) from None
 
 
 # ------------------------------------------------------------------------------------------------
 # Arguments
 # ------------------------------------------------------------------------------------------------
 
+
 def _common(p: argparse.ArgumentParser, suppress: bool) -> None:
     """The connection options, accepted before and after the subcommand."""
     d = argparse.SUPPRESS if suppress else None
-    p.add_argument("--endpoints", default=d, metavar="FILE",
-                   help="endpoint map written by `airship-swarm launch --endpoints FILE`")
-    p.add_argument("--bus", action="append", default=d, metavar="ENDPOINT",
-                   help="Zenoh router endpoint, e.g. tcp/10.0.0.2:7447 (repeatable; default: the map's "
-                        "zenoh_router, else tcp/127.0.0.1:7447)")
-    p.add_argument("--swarm", default=d, metavar="ID", help="swarm id (default: the map's, else 'default')")
-    p.add_argument("--mavlink", action="append", default=d, metavar="ID=URL",
-                   help="MAVLink URL of one airship, e.g. 2=udpin:127.0.0.1:15002 (repeatable; adds to "
-                        "or replaces the map's)")
-    p.add_argument("--timeout", type=_positive, default=argparse.SUPPRESS if suppress else 10.0, metavar="S",
-                   help="wall seconds to wait for answers (default 10)")
-    p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS if suppress else False,
-                   help="show tracebacks of unexpected errors")
+    p.add_argument(
+        "--endpoints",
+        default=d,
+        metavar="FILE",
+        help="endpoint map written by `airship-swarm launch --endpoints FILE`",
+    )
+    p.add_argument(
+        "--bus",
+        action="append",
+        default=d,
+        metavar="ENDPOINT",
+        help="Zenoh router endpoint, e.g. tcp/10.0.0.2:7447 (repeatable; default: the map's "
+        "zenoh_router, else tcp/127.0.0.1:7447)",
+    )
+    p.add_argument(
+        "--swarm", default=d, metavar="ID", help="swarm id (default: the map's, else 'default')"
+    )
+    p.add_argument(
+        "--mavlink",
+        action="append",
+        default=d,
+        metavar="ID=URL",
+        help="MAVLink URL of one airship, e.g. 2=udpin:127.0.0.1:15002 (repeatable; adds to "
+        "or replaces the map's)",
+    )
+    p.add_argument(
+        "--timeout",
+        type=_positive,
+        default=argparse.SUPPRESS if suppress else 10.0,
+        metavar="S",
+        help="wall seconds to wait for answers (default 10)",
+    )
+    p.add_argument(
+        "--debug",
+        action="store_true",
+        default=argparse.SUPPRESS if suppress else False,
+        help="show tracebacks of unexpected errors",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -85,27 +114,44 @@ def build_parser() -> argparse.ArgumentParser:
 
     f = add("formations", "upload a formation set; every airship validates and acknowledges it")
     f.add_argument("file", help="scenario YAML (its formations: section) or a formations YAML")
-    f.add_argument("--initial", default=None, metavar="NAME", help="formation flown before the first switch")
-    f.add_argument("--no-local-check", action="store_true",
-                   help="send the set as written and let the airships judge it")
+    f.add_argument(
+        "--initial", default=None, metavar="NAME", help="formation flown before the first switch"
+    )
+    f.add_argument(
+        "--no-local-check",
+        action="store_true",
+        help="send the set as written and let the airships judge it",
+    )
     m = add("mission", "upload a mission (YAML, QGroundControl .plan, QGC WPL 110) to one airship")
     m.add_argument("file", help="mission .yaml/.plan/WPL file, or a scenario YAML (its mission)")
     m.add_argument("--airship", type=int, default=None, metavar="ID", help="default: the lead")
     add("start", "arm all; followers OFFBOARD; the lead MISSION and MISSION_START")
     s = add("status", "status table and the lead's mission progress")
-    s.add_argument("--watch", action="store_true", help="keep refreshing until Ctrl-C (or --duration)")
-    s.add_argument("--duration", type=_positive, default=None, metavar="S", help="--watch: stop after S wall s")
-    s.add_argument("--interval", type=_positive, default=2.0, metavar="S",
-                   help="--watch without a terminal: print a table every S wall s (default 2)")
+    s.add_argument(
+        "--watch", action="store_true", help="keep refreshing until Ctrl-C (or --duration)"
+    )
+    s.add_argument(
+        "--duration", type=_positive, default=None, metavar="S", help="--watch: stop after S wall s"
+    )
+    s.add_argument(
+        "--interval",
+        type=_positive,
+        default=2.0,
+        metavar="S",
+        help="--watch without a terminal: print a table every S wall s (default 2)",
+    )
     for name, what in (("rtl", "RTL (return to launch)"), ("hold", "HOLD (hold position)")):
         r = add(name, f"command {what}, all airships or the given ones")
-        r.add_argument("--airship", type=int, action="append", nargs="+", default=None, metavar="ID")
+        r.add_argument(
+            "--airship", type=int, action="append", nargs="+", default=None, metavar="ID"
+        )
     return p
 
 
 # ------------------------------------------------------------------------------------------------
 # Connections
 # ------------------------------------------------------------------------------------------------
+
 
 def _endpoints(a: argparse.Namespace):
     from ground_station.endpoints import EndpointError, resolve
@@ -143,8 +189,10 @@ def _connect_one(url: str, airship_id: int, timeout_s: float):
     try:
         return VehicleClient(url, airship_id, heartbeat_timeout_s=timeout_s)
     except OSError as exc:
-        raise GcsError(f"airship {airship_id}: cannot open {url}: {exc.strerror or exc}"
-                       + (" (is another ground station on this link?)" if exc.errno == 98 else "")) from None
+        raise GcsError(
+            f"airship {airship_id}: cannot open {url}: {exc.strerror or exc}"
+            + (" (is another ground station on this link?)" if exc.errno == 98 else "")
+        ) from None
     except GcsError as exc:
         raise GcsError(f"{exc} on {url}") from None
 
@@ -174,8 +222,10 @@ def connect(ep, ids: Sequence[int], timeout_s: float, *, keep_going: bool = Fals
 
 def _airship_ids(ep) -> list[int]:
     if not ep.airships:
-        raise BadInput("no airships known: give --endpoints FILE (from `airship-swarm launch "
-                       "--endpoints`) or --mavlink ID=URL")
+        raise BadInput(
+            "no airships known: give --endpoints FILE (from `airship-swarm launch "
+            "--endpoints`) or --mavlink ID=URL"
+        )
     return list(ep.airships)
 
 
@@ -198,8 +248,10 @@ def find_lead(bus) -> int:
 
     fset = current_formation_set(bus)
     if fset is None:
-        raise GcsError("cannot tell which airship is the lead: no formation set on the bus "
-                       "(upload one with `airship-gcs formations FILE`, or give --airship ID)")
+        raise GcsError(
+            "cannot tell which airship is the lead: no formation set on the bus "
+            "(upload one with `airship-gcs formations FILE`, or give --airship ID)"
+        )
     return fset.matrices[0].lead_id
 
 
@@ -231,6 +283,7 @@ def _close_all(clients: dict) -> None:
 # Commands
 # ------------------------------------------------------------------------------------------------
 
+
 def cmd_formations(a: argparse.Namespace) -> int:
     from ground_station.formation_files import read_formation_file
     from ground_station.formations import new_upload_id, upload_formation_payload
@@ -244,8 +297,10 @@ def cmd_formations(a: argparse.Namespace) -> int:
         for iss in issues:
             print(iss.render(ff.path), file=sys.stderr)
         if issues:
-            print("airship-gcs: nothing uploaded; every airship keeps its current formation set",
-                  file=sys.stderr)
+            print(
+                "airship-gcs: nothing uploaded; every airship keeps its current formation set",
+                file=sys.stderr,
+            )
         return bool(issues)
 
     # The rules of the file itself first, so a bad file is refused even with the bus down.
@@ -256,13 +311,18 @@ def cmd_formations(a: argparse.Namespace) -> int:
         if not ids:
             ids = sorted(bus.present(timeout_s=min(a.timeout, 3.0)))
             if not ids:
-                raise GcsError(f"no airship is present on swarm '{ep.swarm_id}' at {', '.join(ep.bus)}")
+                raise GcsError(
+                    f"no airship is present on swarm '{ep.swarm_id}' at {', '.join(ep.bus)}"
+                )
             if refused_locally(ids):
                 return EXIT_BAD_INPUT
         uid = new_upload_id()
-        print(f"airship-gcs: uploading {len(ff.names)} formation(s) from {a.file} "
-              f"({', '.join(ff.names)}; initial {ff.names[ff.initial]}) to airships "
-              f"{', '.join(map(str, ids))}", flush=True)
+        print(
+            f"airship-gcs: uploading {len(ff.names)} formation(s) from {a.file} "
+            f"({', '.join(ff.names)}; initial {ff.names[ff.initial]}) to airships "
+            f"{', '.join(map(str, ids))}",
+            flush=True,
+        )
         res = upload_formation_payload(bus, ff.payload(uid), uid, ids, timeout_s=a.timeout)
     for i in ids:
         if i in res.accepted:
@@ -275,13 +335,16 @@ def cmd_formations(a: argparse.Namespace) -> int:
         print(f"airship-gcs: formation set {uid} accepted by every airship")
         return EXIT_OK
     bad = sorted(set(res.rejected) | set(res.missing))
-    print(f"airship-gcs: formation set {uid} not accepted by airship(s) {', '.join(map(str, bad))}; "
-          "an airship that rejected it keeps its previous formation set", file=sys.stderr)
+    print(
+        f"airship-gcs: formation set {uid} not accepted by airship(s) {', '.join(map(str, bad))}; "
+        "an airship that rejected it keeps its previous formation set",
+        file=sys.stderr,
+    )
     return EXIT_REFUSED
 
 
 def cmd_mission(a: argparse.Namespace) -> int:
-    from ground_station.mavlink_client import MissionItemInt
+    from ground_station.mavlink_client import GcsError, MissionItemInt
     from ground_station.mission_files import MissionItem
 
     ep = _endpoints(a)
@@ -294,18 +357,22 @@ def cmd_mission(a: argparse.Namespace) -> int:
                 if target is None:
                     target = find_lead(bus)
                 fset = current_formation_set(bus)
-        except Exception:
+        except GcsError:
             if target is None:
                 raise
-            fset = None
+            fset = None  # --airship given: the bus only served the check below
         if fset is not None:
             for seq, k in mission.formation_switches():
                 if not 0 <= k < len(fset.names):
-                    warn.append(f"{a.file}: item {seq}: formation switch to index {k}, but the swarm's "
-                                f"formation set has {len(fset.names)} ({', '.join(fset.names)})")
+                    warn.append(
+                        f"{a.file}: item {seq}: formation switch to index {k}, but the swarm's "
+                        f"formation set has {len(fset.names)} ({', '.join(fset.names)})"
+                    )
     if target not in ep.airships:
-        raise BadInput(f"airship {target}: no MAVLink URL known (airships with one: "
-                       f"{', '.join(map(str, ep.airships)) or 'none'})")
+        raise BadInput(
+            f"airship {target}: no MAVLink URL known (airships with one: "
+            f"{', '.join(map(str, ep.airships)) or 'none'})"
+        )
     for w in warn:
         print(f"airship-gcs: warning: {w}", file=sys.stderr)
     clients, _ = connect(ep, [target], a.timeout)
@@ -316,9 +383,24 @@ def cmd_mission(a: argparse.Namespace) -> int:
             # ArduPilot numbering: seq 0 is home, stored and never flown (docs/mavlink.md).
             h = mission.home
             items.insert(0, MissionItem.waypoint(h.lat_deg, h.lon_deg, h.alt_m, 0.0))
-        c.upload_mission([MissionItemInt(it.frame, it.command, it.autocontinue, it.param1, it.param2,
-                                         it.param3, it.param4, it.x, it.y, it.z) for it in items],
-                         timeout_s=a.timeout)
+        c.upload_mission(
+            [
+                MissionItemInt(
+                    it.frame,
+                    it.command,
+                    it.autocontinue,
+                    it.param1,
+                    it.param2,
+                    it.param3,
+                    it.param4,
+                    it.x,
+                    it.y,
+                    it.z,
+                )
+                for it in items
+            ],
+            timeout_s=a.timeout,
+        )
     finally:
         c.close()
     print(f"airship {target}: mission of {len(mission.items)} item(s) from {a.file} accepted")
@@ -332,7 +414,9 @@ def _read_any_mission(path: str):
     from ground_station.mission_files import load_yaml_document, read_mission
     from ground_station.scenario_mission import is_scenario_document, read_scenario_mission
 
-    if Path(path).suffix.lower() in (".yaml", ".yml") and is_scenario_document(load_yaml_document(path)[0]):
+    if Path(path).suffix.lower() in (".yaml", ".yml") and is_scenario_document(
+        load_yaml_document(path)[0]
+    ):
         return read_scenario_mission(path)
     return read_mission(path)
 
@@ -345,8 +429,10 @@ def cmd_start(a: argparse.Namespace) -> int:
     with open_bus(ep, min(a.timeout, 5.0)) as bus:
         lead = find_lead(bus)
     if lead not in ep.airships:
-        raise BadInput(f"the lead, airship {lead}, has no MAVLink URL (airships with one: "
-                       f"{', '.join(map(str, ids))})")
+        raise BadInput(
+            f"the lead, airship {lead}, has no MAVLink URL (airships with one: "
+            f"{', '.join(map(str, ids))})"
+        )
     clients, _ = connect(ep, ids, a.timeout)
     try:
         errors = _each(clients, lambda c: c.arm(True), lambda i: "armed")
@@ -372,8 +458,10 @@ def cmd_mode(a: argparse.Namespace, mode: str) -> int:
     wanted = [i for group in a.airship for i in group] if a.airship else _airship_ids(ep)
     unknown = [i for i in wanted if i not in ep.airships]
     if unknown:
-        raise BadInput(f"--airship {unknown[0]}: no MAVLink URL known (airships: "
-                       f"{', '.join(map(str, ep.airships)) or 'none'})")
+        raise BadInput(
+            f"--airship {unknown[0]}: no MAVLink URL known (airships: "
+            f"{', '.join(map(str, ep.airships)) or 'none'})"
+        )
     clients, errors = connect(ep, sorted(set(wanted)), a.timeout, keep_going=True)
     for i in sorted(errors):
         print(errors[i], file=sys.stderr)
@@ -381,11 +469,15 @@ def cmd_mode(a: argparse.Namespace, mode: str) -> int:
     def command(c) -> str:
         was = c.mode_name() or str(c.heartbeat.custom_mode)
         c.set_mode(mode)
-        if c.mode_name() == mode:          # the vehicle sends a HEARTBEAT at once on a mode change
+        if c.mode_name() == mode:  # the vehicle sends a HEARTBEAT at once on a mode change
             return f"(was {was})"
         try:
-            c.wait("HEARTBEAT", min(a.timeout, 3.0), lambda m: c.mode_name() == mode,
-                   what=f"HEARTBEAT in {mode}")
+            c.wait(
+                "HEARTBEAT",
+                min(a.timeout, 3.0),
+                lambda m: c.mode_name() == mode,
+                what=f"HEARTBEAT in {mode}",
+            )
         except GcsError:
             return f"(accepted, was {was}; HEARTBEAT does not show {mode} yet)"
         return f"(was {was})"
@@ -395,8 +487,10 @@ def cmd_mode(a: argparse.Namespace, mode: str) -> int:
     finally:
         _close_all(clients)
     if errors:
-        print(f"airship-gcs: {mode} not confirmed by airship(s) {', '.join(map(str, sorted(errors)))}",
-              file=sys.stderr)
+        print(
+            f"airship-gcs: {mode} not confirmed by airship(s) {', '.join(map(str, sorted(errors)))}",
+            file=sys.stderr,
+        )
         return EXIT_REFUSED
     return EXIT_OK
 
@@ -405,20 +499,21 @@ def cmd_status(a: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.live import Live
 
-    from ground_station.monitor import SwarmMonitor
-
     from ground_station.mavlink_client import GcsError
+    from ground_station.monitor import SwarmMonitor
 
     ep = _endpoints(a)
     console = Console()
     if not console.is_terminal:
-        console = Console(width=max(console.width, 132))   # a pipe or file: keep every column whole
+        console = Console(width=max(console.width, 132))  # a pipe or file: keep every column whole
     with open_bus(ep, min(a.timeout, 5.0)) as bus:
         # Without MAVLink URLs: the airships present on Zenoh, as their formation modules see them.
         ids = list(ep.airships) or sorted(bus.present(timeout_s=min(a.timeout, 3.0)))
         if not ids:
-            raise GcsError(f"no airships known and none present on swarm '{ep.swarm_id}' at "
-                           f"{', '.join(ep.bus)}")
+            raise GcsError(
+                f"no airships known and none present on swarm '{ep.swarm_id}' at "
+                f"{', '.join(ep.bus)}"
+            )
         fset = current_formation_set(bus)
         lead = None if fset is None else fset.matrices[0].lead_id
         clients, errors = connect(ep, list(ep.airships), min(a.timeout, 5.0), keep_going=True)
@@ -428,7 +523,9 @@ def cmd_status(a: argparse.Namespace) -> int:
             deadline = time.monotonic() + min(a.timeout, 5.0)
             while time.monotonic() < deadline:
                 mon.poll()
-                if mon.complete() and (lead is None or lead not in clients or mon.progress() is not None):
+                if mon.complete() and (
+                    lead is None or lead not in clients or mon.progress() is not None
+                ):
                     break
                 time.sleep(0.05)
             if not a.watch:
@@ -463,18 +560,23 @@ def cmd_status(a: argparse.Namespace) -> int:
 # Entry point
 # ------------------------------------------------------------------------------------------------
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+
+def main(argv: Sequence[str] | None = None) -> int:
     a = build_parser().parse_args(argv)
     from ground_station.mavlink_client import GcsError
 
     commands: dict[str, Callable[[argparse.Namespace], int]] = {
-        "formations": cmd_formations, "mission": cmd_mission, "start": cmd_start, "status": cmd_status,
-        "rtl": lambda ns: cmd_mode(ns, "RTL"), "hold": lambda ns: cmd_mode(ns, "HOLD"),
+        "formations": cmd_formations,
+        "mission": cmd_mission,
+        "start": cmd_start,
+        "status": cmd_status,
+        "rtl": lambda ns: cmd_mode(ns, "RTL"),
+        "hold": lambda ns: cmd_mode(ns, "HOLD"),
     }
     try:
         return commands[a.cmd](a)
     except ConfigError as exc:
-        print(str(exc), file=sys.stderr)          # one line per problem, each naming the file
+        print(str(exc), file=sys.stderr)  # one line per problem, each naming the file
         return EXIT_BAD_INPUT
     except BadInput as exc:
         print(f"airship-gcs: {exc}", file=sys.stderr)
@@ -484,11 +586,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return EXIT_REFUSED
     except KeyboardInterrupt:
         return 130
-    except Exception as exc:  # noqa: BLE001 - one line for the user, the traceback on --debug
+    except Exception as exc:
         if a.debug:
             raise
-        print(f"airship-gcs: {a.cmd}: unexpected {type(exc).__name__}: {exc} (--debug shows the traceback)",
-              file=sys.stderr)
+        print(
+            f"airship-gcs: {a.cmd}: unexpected {type(exc).__name__}: {exc} (--debug shows the traceback)",
+            file=sys.stderr,
+        )
         return EXIT_REFUSED
 
 

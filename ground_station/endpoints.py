@@ -9,9 +9,9 @@ command-line overrides.
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, Sequence
 
 from airship_common.bus import check_swarm_id
 from airship_common.zenoh_config import _check_endpoint
@@ -37,20 +37,26 @@ class SwarmEndpoints:
             return self.airships[airship_id]
         except KeyError:
             known = ", ".join(str(i) for i in self.airships) or "none"
-            raise EndpointError(f"airship {airship_id}: no MAVLink URL known (airships with one: {known}); "
-                                f"give --endpoints FILE or --mavlink {airship_id}=URL") from None
+            raise EndpointError(
+                f"airship {airship_id}: no MAVLink URL known (airships with one: {known}); "
+                f"give --endpoints FILE or --mavlink {airship_id}=URL"
+            ) from None
 
 
-def read_endpoint_map(path: str | Path) -> tuple[dict[int, str], Optional[str], Optional[str]]:
+def read_endpoint_map(path: str | Path) -> tuple[dict[int, str], str | None, str | None]:
     """(id -> mavlink_url, zenoh_router or None, swarm_id or None) from an endpoint map file."""
     try:
         raw = json.loads(Path(path).read_text(encoding="utf-8"))
     except OSError as exc:
         raise EndpointError(f"{path}: cannot read endpoint map: {exc.strerror or exc}") from None
     except json.JSONDecodeError as exc:
-        raise EndpointError(f"{path}: line {exc.lineno}, column {exc.colno}: not JSON: {exc.msg}") from None
+        raise EndpointError(
+            f"{path}: line {exc.lineno}, column {exc.colno}: not JSON: {exc.msg}"
+        ) from None
     if not isinstance(raw, dict):
-        raise EndpointError(f"{path}: expected a JSON object with 'airships', got {type(raw).__name__}")
+        raise EndpointError(
+            f"{path}: expected a JSON object with 'airships', got {type(raw).__name__}"
+        )
     ships = raw.get("airships")
     if not isinstance(ships, list):
         raise EndpointError(f"{path}: airships: missing or not a list")
@@ -60,7 +66,9 @@ def read_endpoint_map(path: str | Path) -> tuple[dict[int, str], Optional[str], 
             raise EndpointError(f"{path}: airships[{k}]: expected an object")
         sysid = a.get("sysid", a.get("id"))
         if isinstance(sysid, bool) or not isinstance(sysid, int) or not 1 <= sysid <= 254:
-            raise EndpointError(f"{path}: airships[{k}].sysid: expected an integer 1..254, got {sysid!r}")
+            raise EndpointError(
+                f"{path}: airships[{k}].sysid: expected an integer 1..254, got {sysid!r}"
+            )
         url = a.get("mavlink_url")
         if not isinstance(url, str) or not url:
             raise EndpointError(f"{path}: airships[{k}].mavlink_url: missing or not a string")
@@ -84,13 +92,19 @@ def parse_mavlink_override(text: str) -> tuple[int, str]:
     except ValueError:
         airship_id = -1
     if not sep or not url or not 1 <= airship_id <= 254:
-        raise EndpointError(f"--mavlink {text!r}: expected ID=URL with ID in 1..254, "
-                            "e.g. --mavlink 2=udpin:127.0.0.1:15002")
+        raise EndpointError(
+            f"--mavlink {text!r}: expected ID=URL with ID in 1..254, "
+            "e.g. --mavlink 2=udpin:127.0.0.1:15002"
+        )
     return airship_id, url
 
 
-def resolve(endpoints_file: Optional[str], bus: Optional[Sequence[str]], swarm_id: Optional[str],
-            mavlink: Optional[Sequence[str]]) -> SwarmEndpoints:
+def resolve(
+    endpoints_file: str | None,
+    bus: Sequence[str] | None,
+    swarm_id: str | None,
+    mavlink: Sequence[str] | None,
+) -> SwarmEndpoints:
     """The file's values, then the command line's: --bus replaces the file's router, --swarm its
     swarm id, --mavlink ID=URL adds or replaces one airship's URL."""
     ships: dict[int, str] = {}

@@ -85,41 +85,65 @@ class FormationFile:
                 if j is not None and exc.rule in (RULE_LEADER_EXISTS, RULE_NO_CYCLES):
                     loc = loc + ("leader",)
                 who = f"airship {exc.airship_id}: " if exc.airship_id is not None else ""
-                out.append(self._issue(loc, f"formation '{name}': {who}{exc.detail} (rule: {exc.rule})"))
+                out.append(
+                    self._issue(loc, f"formation '{name}': {who}{exc.detail} (rule: {exc.rule})")
+                )
                 continue
             leads.setdefault(m.lead_id, []).append(name)
             if swarm is not None:
                 for i in swarm:
                     if i not in m.ids:
-                        out.append(self._issue(base, f"formation '{name}': no row for airship {i} "
-                                                     f"(the swarm has airships {_ids(swarm)})"))
+                        out.append(
+                            self._issue(
+                                base,
+                                f"formation '{name}': no row for airship {i} "
+                                f"(the swarm has airships {_ids(swarm)})",
+                            )
+                        )
                 for i in m.ids:
                     if i not in swarm:
-                        out.append(self._issue(base + (row_of[i], "id"),
-                                               f"formation '{name}': airship {i} is not in the swarm "
-                                               f"(airships {_ids(swarm)})"))
+                        out.append(
+                            self._issue(
+                                base + (row_of[i], "id"),
+                                f"formation '{name}': airship {i} is not in the swarm "
+                                f"(airships {_ids(swarm)})",
+                            )
+                        )
         if len(leads) > 1:
             which = "; ".join(f"lead {i} in {', '.join(ns)}" for i, ns in sorted(leads.items()))
-            out.append(self._issue(("formations",),
-                                   f"all formations must have the same lead (the mission lives on it): {which}"))
+            out.append(
+                self._issue(
+                    ("formations",),
+                    f"all formations must have the same lead (the mission lives on it): {which}",
+                )
+            )
         return out
 
-    def formation_set(self, upload_id: str, airship_ids: Iterable[int] | None = None) -> FormationSet:
+    def formation_set(
+        self, upload_id: str, airship_ids: Iterable[int] | None = None
+    ) -> FormationSet:
         """The validated FormationSet; ConfigFileError with every issue otherwise."""
         issues = self.issues(airship_ids)
         if issues:
             raise ConfigFileError(self.path, issues)
         return FormationSet.build(
-            upload_id, [(n, FormationMatrix.from_rows(r)) for n, r in zip(self.names, self.rows)],
-            self.initial)
+            upload_id,
+            [(n, FormationMatrix.from_rows(r)) for n, r in zip(self.names, self.rows)],
+            self.initial,
+        )
 
     def payload(self, upload_id: str) -> bytes:
         """The formation-set wire format (autopilot.formation_set) with the rows exactly as written,
         unchecked: the airships judge it."""
-        return json.dumps({
-            "schema": SCHEMA, "upload_id": upload_id, "initial": self.initial,
-            "formations": [{"name": n, "rows": list(r)} for n, r in zip(self.names, self.rows)],
-        }, default=str).encode()
+        return json.dumps(
+            {
+                "schema": SCHEMA,
+                "upload_id": upload_id,
+                "initial": self.initial,
+                "formations": [{"name": n, "rows": list(r)} for n, r in zip(self.names, self.rows)],
+            },
+            default=str,
+        ).encode()
 
 
 def _ids(ids: Iterable[int]) -> str:
@@ -145,7 +169,12 @@ def read_formation_file(path: str | Path, initial: str | None = None) -> Formati
     issues: list[tuple[Loc, str]] = []
     if "airships" not in data:
         for key in sorted(str(k) for k in data if k not in _STANDALONE_KEYS):
-            issues.append(((key,), f"unknown key (a formations file has {', '.join(sorted(_STANDALONE_KEYS))})"))
+            issues.append(
+                (
+                    (key,),
+                    f"unknown key (a formations file has {', '.join(sorted(_STANDALONE_KEYS))})",
+                )
+            )
     forms = data.get("formations")
     if not isinstance(forms, list) or not forms:
         issues.append((("formations",), "missing, or not a non-empty list of formations"))
@@ -161,11 +190,20 @@ def read_formation_file(path: str | Path, initial: str | None = None) -> Formati
             issues.append((loc + (key,), "unknown key (a formation has name, description, rows)"))
         name = f.get("name")
         if not isinstance(name, str) or not _NAME_RE.match(name):
-            issues.append((loc + ("name",), f"expected a name of letters, digits, '_', '.', '-', got {name!r}"))
+            issues.append(
+                (
+                    loc + ("name",),
+                    f"expected a name of letters, digits, '_', '.', '-', got {name!r}",
+                )
+            )
             name = f"#{k}"
         elif name in names:
-            issues.append((loc + ("name",), f"duplicate formation name {name!r} "
-                                            f"(also formations[{names.index(name)}])"))
+            issues.append(
+                (
+                    loc + ("name",),
+                    f"duplicate formation name {name!r} (also formations[{names.index(name)}])",
+                )
+            )
         raw_rows = f.get("rows")
         if not isinstance(raw_rows, list) or not raw_rows:
             issues.append((loc + ("rows",), "missing, or not a non-empty list of rows"))
@@ -173,8 +211,15 @@ def read_formation_file(path: str | Path, initial: str | None = None) -> Formati
         good: list[dict[str, Any]] = []
         for j, r in enumerate(raw_rows):
             if not isinstance(r, dict):
-                issues.append((loc + ("rows", j), f"expected a mapping (id, leader, l_d_m, dgamma_d_deg, dh_m), "
-                                                  f"got {type(r).__name__}"))
+                issues.append(
+                    (
+                        loc + ("rows", j),
+                        (
+                            f"expected a mapping (id, leader, l_d_m, dgamma_d_deg, dh_m), "
+                            f"got {type(r).__name__}"
+                        ),
+                    )
+                )
                 continue
             good.append({str(key): v for key, v in r.items()})
         names.append(name)

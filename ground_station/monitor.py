@@ -10,7 +10,7 @@ import json
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 from rich.console import Group
@@ -22,11 +22,16 @@ from airship_common.bus import SwarmBus
 from autopilot.transport import status_key
 from ground_station.mavlink_client import VehicleClient, mode_name_of
 
-LINK_STALE_S = 5.0     # wall s without a HEARTBEAT / module status before a link shows "lost"
+LINK_STALE_S = 5.0  # wall s without a HEARTBEAT / module status before a link shows "lost"
 
-MISSION_STATES = {mav.MISSION_STATE_UNKNOWN: "UNKNOWN", mav.MISSION_STATE_NO_MISSION: "NO_MISSION",
-                  mav.MISSION_STATE_NOT_STARTED: "NOT_STARTED", mav.MISSION_STATE_ACTIVE: "ACTIVE",
-                  mav.MISSION_STATE_PAUSED: "PAUSED", mav.MISSION_STATE_COMPLETE: "COMPLETE"}
+MISSION_STATES = {
+    mav.MISSION_STATE_UNKNOWN: "UNKNOWN",
+    mav.MISSION_STATE_NO_MISSION: "NO_MISSION",
+    mav.MISSION_STATE_NOT_STARTED: "NOT_STARTED",
+    mav.MISSION_STATE_ACTIVE: "ACTIVE",
+    mav.MISSION_STATE_PAUSED: "PAUSED",
+    mav.MISSION_STATE_COMPLETE: "COMPLETE",
+}
 
 
 @dataclass(frozen=True)
@@ -48,9 +53,14 @@ class SwarmMonitor:
     """Collects what the swarm says; `table()` renders it. Call `poll()` often (it reads the
     MAVLink links without blocking); Zenoh status arrives on its own thread."""
 
-    def __init__(self, airship_ids: list[int], clients: dict[int, VehicleClient],
-                 bus: Optional[SwarmBus], lead_id: Optional[int],
-                 unreachable: Optional[dict[int, str]] = None) -> None:
+    def __init__(
+        self,
+        airship_ids: list[int],
+        clients: dict[int, VehicleClient],
+        bus: SwarmBus | None,
+        lead_id: int | None,
+        unreachable: dict[int, str] | None = None,
+    ) -> None:
         self.ids = list(airship_ids)
         self.unreachable = dict(unreachable or {})
         self.clients = clients
@@ -60,7 +70,9 @@ class SwarmMonitor:
         self._status_rx: dict[int, float] = {}
         self._sub = None
         if bus is not None:
-            self._sub = bus.session.declare_subscriber(status_key(bus.swarm_id, "*"), self._on_status)
+            self._sub = bus.session.declare_subscriber(
+                status_key(bus.swarm_id, "*"), self._on_status
+            )
 
     def _on_status(self, sample) -> None:
         try:
@@ -81,8 +93,10 @@ class SwarmMonitor:
         now = time.monotonic()
         with self._lock:
             modules = self._sub is None or all(i in self._status_rx for i in self.ids)
-        return modules and all(c.last_rx_wall is not None and now - c.last_rx_wall < LINK_STALE_S
-                               for c in self.clients.values())
+        return modules and all(
+            c.last_rx_wall is not None and now - c.last_rx_wall < LINK_STALE_S
+            for c in self.clients.values()
+        )
 
     def silent(self) -> list[str]:
         """'airship N: no MAVLink' / 'airship N: no formation module status' for what is missing."""
@@ -100,7 +114,7 @@ class SwarmMonitor:
                 out.append(f"airship {i}: no formation module status on the bus")
         return out
 
-    def progress(self) -> Optional[MissionProgress]:
+    def progress(self) -> MissionProgress | None:
         c = self.clients.get(self.lead_id) if self.lead_id is not None else None
         mc = None if c is None else c.latest.get("MISSION_CURRENT")
         if mc is None:
@@ -118,8 +132,18 @@ class SwarmMonitor:
             seen = dict(self._status_rx)
         t_sim = max((float(s.get("t_s") or 0.0) for s in status.values()), default=None)
         t = Table(title=title + ("" if t_sim is None else f"  sim {t_sim:.1f} s"))
-        for col in ("airship", "mode", "armed", "role", "formation", "leader", "dist err m",
-                    "bearing err deg", "mavlink", "module"):
+        for col in (
+            "airship",
+            "mode",
+            "armed",
+            "role",
+            "formation",
+            "leader",
+            "dist err m",
+            "bearing err deg",
+            "mavlink",
+            "module",
+        ):
             t.add_column(col, no_wrap=True)
         for i in self.ids:
             st = status.get(i, {})
@@ -129,7 +153,9 @@ class SwarmMonitor:
                 mode = mode_name_of(hb.custom_mode, hb.autopilot) or str(hb.custom_mode)
                 armed = bool(hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
             elif st.get("custom_mode") is not None:
-                mode = mode_name_of(st["custom_mode"], st.get("autopilot") or 0) or str(st["custom_mode"])
+                mode = mode_name_of(st["custom_mode"], st.get("autopilot") or 0) or str(
+                    st["custom_mode"]
+                )
                 armed = bool(st.get("armed"))
             else:
                 mode, armed = "?", None
@@ -149,9 +175,18 @@ class SwarmMonitor:
             role = str(st.get("role", "-"))
             if i == self.lead_id and role == "-":
                 role = "lead"
-            t.add_row(str(i), mode, "-" if armed is None else ("yes" if armed else "no"), role,
-                      str(st.get("formation") or "-"), str(st.get("leader") or "-"),
-                      _fmt(st.get("distance_error_m")), _fmt(st.get("bearing_error_deg")), mav_link, mod_link)
+            t.add_row(
+                str(i),
+                mode,
+                "-" if armed is None else ("yes" if armed else "no"),
+                role,
+                str(st.get("formation") or "-"),
+                str(st.get("leader") or "-"),
+                _fmt(st.get("distance_error_m")),
+                _fmt(st.get("bearing_error_deg")),
+                mav_link,
+                mod_link,
+            )
         parts: list[Any] = [t]
         p = self.progress()
         if self.lead_id is not None:
@@ -163,10 +198,14 @@ class SwarmMonitor:
                 parts.append(Text(f"mission (lead {p.airship_id}): no mission ({p.state})"))
             else:
                 line = Table.grid(padding=(0, 1))
-                line.add_row(Text(f"mission (lead {p.airship_id}): item {min(p.seq + 1, p.total)}/{p.total} "
-                                  f"{p.state}, {p.done_items} of {p.total} done"),
-                             ProgressBar(total=p.total, completed=p.done_items, width=40),
-                             Text(f"{100.0 * p.done_items / p.total:.0f} %"))
+                line.add_row(
+                    Text(
+                        f"mission (lead {p.airship_id}): item {min(p.seq + 1, p.total)}/{p.total} "
+                        f"{p.state}, {p.done_items} of {p.total} done"
+                    ),
+                    ProgressBar(total=p.total, completed=p.done_items, width=40),
+                    Text(f"{100.0 * p.done_items / p.total:.0f} %"),
+                )
                 parts.append(line)
         return Group(*parts)
 

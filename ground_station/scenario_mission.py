@@ -46,12 +46,15 @@ def read_scenario_mission(path: str | Path) -> Mission:
     """The lead's mission of the scenario at ``path``; ConfigFileError naming file, key and line."""
     data, lines = load_yaml_document(path)
     if not is_scenario_document(data):
-        raise ConfigFileError(path, [ConfigIssue("", "not a scenario file (needs airships and mission)")])
+        raise ConfigFileError(
+            path, [ConfigIssue("", "not a scenario file (needs airships and mission)")]
+        )
 
     o = data.get("origin")
     try:
         origin = GeoPoint.model_validate(
-            {k: o.get(k) for k in ("lat_deg", "lon_deg", "alt_m")} if isinstance(o, dict) else o)
+            {k: o.get(k) for k in ("lat_deg", "lon_deg", "alt_m")} if isinstance(o, dict) else o
+        )
     except ValidationError as err:
         raise ConfigFileError(path, validation_issues(err, lines, prefix=("origin",))) from None
     forms = data.get("formations")
@@ -73,13 +76,19 @@ def read_scenario_mission(path: str | Path) -> Mission:
     except ValidationError as err:
         raise ConfigFileError(path, validation_issues(err, lines, prefix=("mission",))) from None
     except ConfigIssues as exc:
-        raise ConfigFileError(path, [ConfigIssue(format_loc(("mission", *loc)), msg, _line(lines, ("mission", *loc)))
-                                     for loc, msg in exc.issues]) from None
+        raise ConfigFileError(
+            path,
+            [
+                ConfigIssue(format_loc(("mission", *loc)), msg, _line(lines, ("mission", *loc)))
+                for loc, msg in exc.issues
+            ],
+        ) from None
     home = origin
     if start is not None:
         try:
-            home = local_to_geodetic(origin, float(start["north_m"]), float(start["east_m"]),
-                                     float(start["h_up_m"]))
+            home = local_to_geodetic(
+                origin, float(start["north_m"]), float(start["east_m"]), float(start["h_up_m"])
+            )
         except (KeyError, TypeError, ValueError):
             home = origin
     return Mission(home=home, items=items)

@@ -1,10 +1,12 @@
 """What `airship-gcs` reads: bad files, endpoint maps and flags give one clear line naming the
 file/key/line/airship and the documented exit status (2 = bad input, 1 = refused or unreachable),
-never a traceback; a scenario's mission is read as the launcher flies it. Real processes; no
-swarm is needed for these."""
+never a traceback; a scenario's mission is read as the launcher flies it. No swarm is needed
+for these; the network cases run the real `airship-gcs` process."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import subprocess
 import sys
@@ -13,14 +15,30 @@ from pathlib import Path
 import pytest
 
 from airship_common.zenoh_config import free_tcp_port
+from ground_station.cli import main
 
 REPO = Path(__file__).resolve().parents[2]
 GCS = Path(sys.executable).parent / "airship-gcs"
 PAIR = REPO / "tests" / "scenarios" / "data" / "pair_column.yaml"
 
 
-def gcs(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
-    return subprocess.run([str(GCS), *args], capture_output=True, text=True, timeout=timeout, cwd=REPO)
+def gcs_process(*args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
+    """`airship-gcs ARGS` as its own process."""
+    return subprocess.run(
+        [str(GCS), *args], capture_output=True, check=False, text=True, timeout=timeout, cwd=REPO
+    )
+
+
+def gcs(*args: str) -> subprocess.CompletedProcess:
+    """The same entry point in this process (what `airship-gcs` runs), for the many file and flag
+    cases that never reach the network: a process start per case would cost more than the test."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            rc = main(list(args))
+        except SystemExit as exc:  # argparse
+            rc = exc.code
+    return subprocess.CompletedProcess(list(args), rc, out.getvalue(), err.getvalue())
 
 
 def _no_traceback(p: subprocess.CompletedProcess) -> None:
@@ -29,8 +47,15 @@ def _no_traceback(p: subprocess.CompletedProcess) -> None:
 
 def _endpoints(tmp_path: Path, router: str) -> Path:
     ep = tmp_path / "endpoints.json"
-    ep.write_text(json.dumps({"airships": [{"id": 1, "sysid": 1, "mavlink_url": "udpin:127.0.0.1:29901"}],
-                              "zenoh_router": router, "swarm_id": "gcs-errors"}))
+    ep.write_text(
+        json.dumps(
+            {
+                "airships": [{"id": 1, "sysid": 1, "mavlink_url": "udpin:127.0.0.1:29901"}],
+                "zenoh_router": router,
+                "swarm_id": "gcs-errors",
+            }
+        )
+    )
     return ep
 
 
@@ -42,25 +67,55 @@ def test_formation_file_breaking_a_rule_is_refused_before_anything_is_sent(tmp_p
         "    rows:\n"
         "      - {id: 1, leader: 0, l_d_m: 5.0, dgamma_d_deg: 0.0, dh_m: 40.0}\n"
         "      - {id: 2, leader: 3, l_d_m: 30.0, dgamma_d_deg: 0.0, dh_m: 0.0}\n"
-        "      - {id: 3, leader: 2, l_d_m: 30.0, dgamma_d_deg: 0.0, dh_m: 0.0}\n")
+        "      - {id: 3, leader: 2, l_d_m: 30.0, dgamma_d_deg: 0.0, dh_m: 0.0}\n"
+    )
     # No router listens here: the file is refused before the bus is needed.
     router = f"tcp/127.0.0.1:{free_tcp_port()}"
-    p = gcs("--mavlink", "1=udpin:127.0.0.1:29901", "--mavlink", "2=udpin:127.0.0.1:29902",
-            "--mavlink", "3=udpin:127.0.0.1:29903", "--bus", router, "formations", str(bad))
+    p = gcs(
+        "--mavlink",
+        "1=udpin:127.0.0.1:29901",
+        "--mavlink",
+        "2=udpin:127.0.0.1:29902",
+        "--mavlink",
+        "3=udpin:127.0.0.1:29903",
+        "--bus",
+        router,
+        "formations",
+        str(bad),
+    )
     _no_traceback(p)
     assert p.returncode == 2, p.stderr
-    assert (f"{bad}: formations[0].rows[1].leader: formation 'ring': airship 2: leader chain 2 -> 3 -> 2 "
-            "never reaches the lead (rule: every leader chain ends at the lead (no cycles)) (line 5)") in p.stderr
+    assert (
+        f"{bad}: formations[0].rows[1].leader: formation 'ring': airship 2: leader chain 2 -> 3 -> 2 "
+        "never reaches the lead (rule: every leader chain ends at the lead (no cycles)) (line 5)"
+    ) in p.stderr
     assert "nothing uploaded; every airship keeps its current formation set" in p.stderr
     # The swarm's airships are checked too: airship 4 has no row, and a row names no airship of it.
-    p = gcs("--mavlink", "1=udpin:127.0.0.1:29901", "--mavlink", "4=udpin:127.0.0.1:29904",
-            "--bus", router, "formations", str(PAIR))
+    p = gcs(
+        "--mavlink",
+        "1=udpin:127.0.0.1:29901",
+        "--mavlink",
+        "4=udpin:127.0.0.1:29904",
+        "--bus",
+        router,
+        "formations",
+        str(PAIR),
+    )
     assert p.returncode == 2
     assert "formation 'column': no row for airship 4 (the swarm has airships 1, 4)" in p.stderr
     assert "formations[0].rows[1].id: formation 'column': airship 2 is not in the swarm" in p.stderr
     # With the check off the bus is needed, and an unreachable router is what it says.
-    p = gcs("--mavlink", "1=udpin:127.0.0.1:29901", "--bus", router, "--timeout", "1",
-            "formations", str(bad), "--no-local-check")
+    p = gcs_process(
+        "--mavlink",
+        "1=udpin:127.0.0.1:29901",
+        "--bus",
+        router,
+        "--timeout",
+        "1",
+        "formations",
+        str(bad),
+        "--no-local-check",
+    )
     _no_traceback(p)
     assert p.returncode == 1 and f"cannot reach the Zenoh router at {router}" in p.stderr, p.stderr
 
@@ -70,8 +125,14 @@ def test_bad_formation_files_name_file_key_and_line(tmp_path: Path) -> None:
         "syntax.yaml": ("formations: [\n", "line 2", "YAML syntax error"),
         "typo.yaml": ("formation:\n  - {name: a, rows: []}\n", "formation", "unknown key"),
         "rows.yaml": ("formations:\n  - name: a\n    rows: 3\n", "formations[0].rows", "line 3"),
-        "initial.yaml": ("formations:\n  - name: a\n    rows: [{id: 1, leader: 0, l_d_m: 1, dgamma_d_deg: 0, dh_m: 40}]\n"
-                         "initial_formation: b\n", "initial_formation", "unknown formation 'b'"),
+        "initial.yaml": (
+            (
+                "formations:\n  - name: a\n    rows: [{id: 1, leader: 0, l_d_m: 1, dgamma_d_deg: 0, dh_m: 40}]\n"
+                "initial_formation: b\n"
+            ),
+            "initial_formation",
+            "unknown formation 'b'",
+        ),
     }
     for name, (text, *wanted) in cases.items():
         f = tmp_path / name
@@ -81,20 +142,35 @@ def test_bad_formation_files_name_file_key_and_line(tmp_path: Path) -> None:
         assert p.returncode == 2, (name, p.stderr)
         assert str(f) in p.stderr and all(w in p.stderr for w in wanted), (name, p.stderr)
     p = gcs("formations", str(PAIR), "--initial", "wedge", "--mavlink", "1=udpin:127.0.0.1:29901")
-    assert p.returncode == 2 and "--initial: unknown formation 'wedge'; known: column, oblique_right" in p.stderr
+    assert (
+        p.returncode == 2
+        and "--initial: unknown formation 'wedge'; known: column, oblique_right" in p.stderr
+    )
 
 
 def test_bad_mission_files_name_file_line_and_field(tmp_path: Path) -> None:
     wpl = tmp_path / "bad.txt"
-    wpl.write_text("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t41.45\t-8.29\t240\t1\n"
-                   "1\t0\t0\t16\t0\t10\t0\t0\tnorth\t-8.29\t240\t1\n")
+    wpl.write_text(
+        "QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t41.45\t-8.29\t240\t1\n"
+        "1\t0\t0\t16\t0\t10\t0\t0\tnorth\t-8.29\t240\t1\n"
+    )
     p = gcs("mission", str(wpl), "--airship", "1", "--mavlink", "1=udpin:127.0.0.1:29901")
     _no_traceback(p)
     assert p.returncode == 2
     assert f"{wpl}: field x/latitude: expected a number, got 'north' (line 3)" in p.stderr
     plan = tmp_path / "bad.plan"
-    plan.write_text(json.dumps({"fileType": "Plan", "mission": {"version": 2, "items": [{"type": "ComplexItem"}],
-                                                                 "plannedHomePosition": [41.45, -8.29, 240]}}))
+    plan.write_text(
+        json.dumps(
+            {
+                "fileType": "Plan",
+                "mission": {
+                    "version": 2,
+                    "items": [{"type": "ComplexItem"}],
+                    "plannedHomePosition": [41.45, -8.29, 240],
+                },
+            }
+        )
+    )
     p = gcs("mission", str(plan), "--airship", "1", "--mavlink", "1=udpin:127.0.0.1:29901")
     assert p.returncode == 2 and "mission.items[0].type: ComplexItem" in p.stderr, p.stderr
 
@@ -110,7 +186,9 @@ def test_bad_endpoints_and_flags(tmp_path: Path) -> None:
     assert p.returncode == 2 and f"{ep}: line 1, column 2: not JSON" in p.stderr
     p = gcs("rtl", "--mavlink", "two=udpin:127.0.0.1:1")
     assert p.returncode == 2 and "--mavlink 'two=udpin:127.0.0.1:1': expected ID=URL" in p.stderr
-    p = gcs("hold", "--endpoints", str(_endpoints(tmp_path, "tcp/127.0.0.1:7447")), "--airship", "7")
+    p = gcs(
+        "hold", "--endpoints", str(_endpoints(tmp_path, "tcp/127.0.0.1:7447")), "--airship", "7"
+    )
     assert p.returncode == 2 and "--airship 7: no MAVLink URL known (airships: 1)" in p.stderr
     p = gcs("status", "--bus", "127.0.0.1:7447", "--mavlink", "1=udpin:127.0.0.1:29901")
     assert p.returncode == 2 and "--bus: bad Zenoh endpoint '127.0.0.1:7447'" in p.stderr
@@ -125,7 +203,7 @@ def test_silent_airship_is_named_not_waited_for_forever(tmp_path: Path) -> None:
 
     router = f"tcp/127.0.0.1:{free_tcp_port()}"
     with open_router(router):
-        p = gcs("--endpoints", str(_endpoints(tmp_path, router)), "rtl", "--timeout", "2")
+        p = gcs_process("--endpoints", str(_endpoints(tmp_path, router)), "rtl", "--timeout", "2")
     _no_traceback(p)
     assert p.returncode == 1
     assert "airship 1: no HEARTBEAT within 2 s on udpin:127.0.0.1:29901" in p.stderr, p.stderr
@@ -140,13 +218,17 @@ def test_scenario_mission_is_the_one_the_launcher_flies() -> None:
 
 
 def test_bad_scenario_mission_names_key_and_line(tmp_path: Path) -> None:
-    text = PAIR.read_text().replace("cruise_speed_mps: 2.5\n  items:\n", "cruise_speed_mps: 2.5\n  items:\n"
-                                    "    - formation: wedge\n")
+    text = PAIR.read_text().replace(
+        "cruise_speed_mps: 2.5\n  items:\n",
+        "cruise_speed_mps: 2.5\n  items:\n    - formation: wedge\n",
+    )
     bad = tmp_path / "scenario.yaml"
     bad.write_text(text)
     line = text.splitlines().index("    - formation: wedge") + 1
     p = gcs("mission", str(bad), "--airship", "1", "--mavlink", "1=udpin:127.0.0.1:29901")
     _no_traceback(p)
     assert p.returncode == 2
-    assert (f"{bad}: mission.items[0].formation: unknown formation 'wedge'; known: column, oblique_right "
-            f"(line {line})") in p.stderr, p.stderr
+    assert (
+        f"{bad}: mission.items[0].formation: unknown formation 'wedge'; known: column, oblique_right "
+        f"(line {line})"
+    ) in p.stderr, p.stderr

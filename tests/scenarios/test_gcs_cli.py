@@ -27,14 +27,21 @@ from ground_station.mission_files import MissionItem, read_mission, read_wpl, wr
 REPO = Path(__file__).resolve().parents[2]
 PAIR = Path(__file__).parent / "data" / "pair_column.yaml"
 GCS = Path(sys.executable).parent / "airship-gcs"
-PORT_OFFSET = 26000          # UDP 40550..42154: clear of the integration suite's 20000-24999
+PORT_OFFSET = 26000  # UDP 40550..42154: clear of the integration suite's 20000-24999
 
 pytestmark = pytest.mark.slow
 
 
 def gcs(endpoints: Path | None, *args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
     where = ["--endpoints", str(endpoints)] if endpoints is not None else []
-    p = subprocess.run([str(GCS), *where, *args], capture_output=True, text=True, timeout=timeout, cwd=REPO)
+    p = subprocess.run(
+        [str(GCS), *where, *args],
+        capture_output=True,
+        check=False,
+        text=True,
+        timeout=timeout,
+        cwd=REPO,
+    )
     assert "Traceback" not in p.stderr, p.stderr
     return p
 
@@ -73,12 +80,15 @@ def download_mission(url: str, sysid: int, timeout_s: float = 10.0) -> list[Miss
         def recv(mtype: str, **match):
             while time.monotonic() < deadline:
                 msg = m.recv_match(type=mtype, blocking=True, timeout=0.5)
-                if msg is not None and msg.get_srcSystem() == sysid and all(
-                        getattr(msg, k) == v for k, v in match.items()):
+                if (
+                    msg is not None
+                    and msg.get_srcSystem() == sysid
+                    and all(getattr(msg, k) == v for k, v in match.items())
+                ):
                     return msg
             raise AssertionError(f"no {mtype} {match} from airship {sysid}")
 
-        m.recv_match(blocking=True, timeout=timeout_s)       # udpin: learn the vehicle's address
+        m.recv_match(blocking=True, timeout=timeout_s)  # udpin: learn the vehicle's address
         m.mav.mission_request_list_send(sysid, 1, 0)
         count = recv("MISSION_COUNT").count
         items = []
@@ -94,7 +104,9 @@ def download_mission(url: str, sysid: int, timeout_s: float = 10.0) -> list[Miss
 def as_sent(items) -> list[MissionItem]:
     """Items as MISSION_ITEM_INT carries them: params and z are float32 on the wire."""
     keys = ("param1", "param2", "param3", "param4", "z")
-    return [it.model_copy(update={k: float(np.float32(getattr(it, k))) for k in keys}) for it in items]
+    return [
+        it.model_copy(update={k: float(np.float32(getattr(it, k))) for k in keys}) for it in items
+    ]
 
 
 def heartbeat(url: str, sysid: int, timeout_s: float = 5.0):
@@ -110,7 +122,9 @@ def heartbeat(url: str, sysid: int, timeout_s: float = 5.0):
         m.close()
 
 
-def test_formation_uploads_accepted_and_invalid_sets_rejected_without_change(flight, tmp_path: Path) -> None:
+def test_formation_uploads_accepted_and_invalid_sets_rejected_without_change(
+    flight, tmp_path: Path
+) -> None:
     f, ep = launch(flight, tmp_path)
     # Zenoh only (no endpoint map, no MAVLink): the swarm is whoever is present on the bus.
     bus = ["--bus", f.swarm.endpoint, "--swarm", f.swarm.opts.swarm_id]
@@ -119,40 +133,60 @@ def test_formation_uploads_accepted_and_invalid_sets_rejected_without_change(fli
     assert "airship 1: accepted" in p.stdout and "airship 2: accepted" in p.stdout
 
     missing = tmp_path / "missing_leader.yaml"
-    missing.write_text("formations:\n"
-                       "  - name: broken\n"
-                       "    rows:\n"
-                       "      - {id: 1, leader: 0, l_d_m: 5.0, dgamma_d_deg: 0.0, dh_m: 40.0}\n"
-                       "      - {id: 2, leader: 5, l_d_m: 30.0, dgamma_d_deg: 0.0, dh_m: 0.0}\n")
+    missing.write_text(
+        "formations:\n"
+        "  - name: broken\n"
+        "    rows:\n"
+        "      - {id: 1, leader: 0, l_d_m: 5.0, dgamma_d_deg: 0.0, dh_m: 40.0}\n"
+        "      - {id: 2, leader: 5, l_d_m: 30.0, dgamma_d_deg: 0.0, dh_m: 0.0}\n"
+    )
     # Checked on the ground: refused naming file, row, rule and line; nothing is sent.
     p = gcs(ep, "formations", str(missing))
     assert p.returncode == 2
-    assert (f"{missing}: formations[0].rows[1].leader: formation 'broken': airship 2: leader 5 has no row "
-            "(rule: every leader is an airship of the formation) (line 5)") in p.stderr, p.stderr
+    assert (
+        f"{missing}: formations[0].rows[1].leader: formation 'broken': airship 2: leader 5 has no row "
+        "(rule: every leader is an airship of the formation) (line 5)"
+    ) in p.stderr, p.stderr
     # Sent as written: every airship judges it, names row and rule, and refuses it.
     p = gcs(ep, "formations", str(missing), "--no-local-check")
     assert p.returncode == 1
     for i in (1, 2):
-        assert (f"airship {i}: rejected: formation 'broken': formation row of airship 2: leader 5 has no row "
-                "(rule: every leader is an airship of the formation)") in p.stdout, p.stdout
+        assert (
+            f"airship {i}: rejected: formation 'broken': formation row of airship 2: leader 5 has no row "
+            "(rule: every leader is an airship of the formation)"
+        ) in p.stdout, p.stdout
     assert "keeps its previous formation set" in p.stderr
     cycle = tmp_path / "cycle.yaml"
-    cycle.write_text("formations:\n"
-                     "  - name: ring\n"
-                     "    rows:\n"
-                     "      - {id: 1, leader: 0, l_d_m: 5.0, dgamma_d_deg: 0.0, dh_m: 40.0}\n"
-                     "      - {id: 2, leader: 3, l_d_m: 30.0, dgamma_d_deg: 0.0, dh_m: 0.0}\n"
-                     "      - {id: 3, leader: 2, l_d_m: 30.0, dgamma_d_deg: 0.0, dh_m: 0.0}\n")
+    cycle.write_text(
+        "formations:\n"
+        "  - name: ring\n"
+        "    rows:\n"
+        "      - {id: 1, leader: 0, l_d_m: 5.0, dgamma_d_deg: 0.0, dh_m: 40.0}\n"
+        "      - {id: 2, leader: 3, l_d_m: 30.0, dgamma_d_deg: 0.0, dh_m: 0.0}\n"
+        "      - {id: 3, leader: 2, l_d_m: 30.0, dgamma_d_deg: 0.0, dh_m: 0.0}\n"
+    )
     p = gcs(ep, "formations", str(cycle), "--no-local-check")
     assert p.returncode == 1
     assert all(f"airship {i}: rejected: formation 'ring':" in p.stdout for i in (1, 2)), p.stdout
     assert p.stdout.count("rule: every leader chain ends at the lead (no cycles)") == 2, p.stdout
 
     # An airship of the map that never answers (nobody flies airship 3) fails the upload too.
-    p = gcs(ep, "--mavlink", "3=udpin:127.0.0.1:41003", "--timeout", "2", "formations", str(PAIR),
-            "--initial", "oblique_right", "--no-local-check")
+    p = gcs(
+        ep,
+        "--mavlink",
+        "3=udpin:127.0.0.1:41003",
+        "--timeout",
+        "2",
+        "formations",
+        str(PAIR),
+        "--initial",
+        "oblique_right",
+        "--no-local-check",
+    )
     assert p.returncode == 1
-    assert "airship 3: no answer within 2 s" in p.stdout and "airship 1: accepted" in p.stdout, p.stdout
+    assert "airship 3: no answer within 2 s" in p.stdout and "airship 1: accepted" in p.stdout, (
+        p.stdout
+    )
     assert "not accepted by airship(s) 3" in p.stderr
 
     # The airships keep what they had: the modules still fly oblique_right, and say they refused.
@@ -165,14 +199,16 @@ def test_formation_uploads_accepted_and_invalid_sets_rejected_without_change(fli
     for i in (1, 2):
         texts = [s for _, s in f.statustexts(i, logs)]
         assert sum(s.startswith("formation set rejected") for s in texts) == 2, texts
-    for where in ((ep,), (None, *bus)):                   # with MAVLink, and Zenoh only
+    for where in ((ep,), (None, *bus)):  # with MAVLink, and Zenoh only
         p = gcs(*where, "status")
         assert p.returncode == 0, p.stderr
         rows = [ln for ln in p.stdout.splitlines() if re.match(r"^│ [12] ", ln)]
         assert len(rows) == 2 and all("oblique_right" in r for r in rows), p.stdout
 
 
-def test_missions_round_trip_start_shows_progress_and_rtl_reaches_every_airship(flight, tmp_path: Path) -> None:
+def test_missions_round_trip_start_shows_progress_and_rtl_reaches_every_airship(
+    flight, tmp_path: Path
+) -> None:
     f, ep = launch(flight, tmp_path)
     urls = {a["id"]: a["mavlink_url"] for a in json.loads(ep.read_text())["airships"]}
     assert gcs(ep, "formations", str(PAIR)).returncode == 0
@@ -197,15 +233,17 @@ def test_missions_round_trip_start_shows_progress_and_rtl_reaches_every_airship(
     lines = wpl.read_text().splitlines()
     cols = lines[3].split("\t")
     assert cols[0] == "2" and cols[3] == "16"
-    cols[2] = "1"                      # a waypoint in MAV_FRAME_LOCAL_NED: nav items need global frames
+    cols[2] = "1"  # a waypoint in MAV_FRAME_LOCAL_NED: nav items need global frames
     cols[8], cols[9] = "10.0", "0.0"
     lines[3] = "\t".join(cols)
     bad = tmp_path / "local_frame.txt"
     bad.write_text("\n".join(lines) + "\n")
     p = gcs(ep, "mission", str(bad), "--airship", "1")
     assert p.returncode == 1
-    assert "airship 1: mission refused: MAV_MISSION_UNSUPPORTED_FRAME (item 1: frame 1 unsupported" in p.stderr, \
-        p.stderr
+    assert (
+        "airship 1: mission refused: MAV_MISSION_UNSUPPORTED_FRAME (item 1: frame 1 unsupported"
+        in p.stderr
+    ), p.stderr
     assert download_mission(urls[1], 1) == short
 
     # Start: arm all, the follower OFFBOARD, the lead flies the mission.
@@ -219,9 +257,9 @@ def test_missions_round_trip_start_shows_progress_and_rtl_reaches_every_airship(
     assert p.returncode == 0, p.stderr
     first = re.search(r"item (\d+)/8 ACTIVE, (\d+) of 8 done", p.stdout)
     assert first, p.stdout
-    assert "━" in p.stdout                                # the progress bar
+    assert "━" in p.stdout  # the progress bar
     later = None
-    step = 130.0                                          # the first waypoint is 250 m on, at 2.5 m/s
+    step = 130.0  # the first waypoint is 250 m on, at 2.5 m/s
     for _ in range(5):
         f.run_until(f.t_s + step)
         f.swarm.run_free()
@@ -232,13 +270,15 @@ def test_missions_round_trip_start_shows_progress_and_rtl_reaches_every_airship(
             break
         step = 30.0
     assert int(later.group(2)) > int(first.group(2)), p.stdout
-    lead = [ln for ln in p.stdout.splitlines() if ln.startswith("│ 1 ")][0]
+    lead = next(ln for ln in p.stdout.splitlines() if ln.startswith("│ 1 "))
     assert "MISSION" in lead and "yes" in lead
 
     # RTL for all: every vehicle's own HEARTBEAT shows RTL (PX4 custom_mode main 4, sub 5).
     p = gcs(ep, "rtl")
     assert p.returncode == 0, p.stderr
-    assert "airship 1: RTL (was MISSION)" in p.stdout and "airship 2: RTL (was OFFBOARD)" in p.stdout
+    assert (
+        "airship 1: RTL (was MISSION)" in p.stdout and "airship 2: RTL (was OFFBOARD)" in p.stdout
+    )
     for i, url in urls.items():
         hb = heartbeat(url, i)
         assert ((hb.custom_mode >> 16) & 0xFF, (hb.custom_mode >> 24) & 0xFF) == (4, 5), hb
@@ -246,4 +286,4 @@ def test_missions_round_trip_start_shows_progress_and_rtl_reaches_every_airship(
     assert p.returncode == 0 and "airship 2: HOLD (was RTL)" in p.stdout, p.stdout + p.stderr
     hb = heartbeat(urls[2], 2)
     assert ((hb.custom_mode >> 16) & 0xFF, (hb.custom_mode >> 24) & 0xFF) == (4, 3)
-    assert ((heartbeat(urls[1], 1).custom_mode >> 24) & 0xFF) == 5      # the lead stays in RTL
+    assert ((heartbeat(urls[1], 1).custom_mode >> 24) & 0xFF) == 5  # the lead stays in RTL
