@@ -66,8 +66,9 @@ def test_formation_file_breaking_a_rule_is_refused_before_anything_is_sent(tmp_p
         "  - name: ring\n"
         "    rows:\n"
         "      - {id: 1, leader: 0, l_d_m: 5.0, dgamma_d_deg: 0.0, dh_m: 40.0}\n"
-        "      - {id: 2, leader: 3, l_d_m: 30.0, dgamma_d_deg: 0.0, dh_m: 0.0}\n"
-        "      - {id: 3, leader: 2, l_d_m: 30.0, dgamma_d_deg: 0.0, dh_m: 0.0}\n"
+        "      - {id: 2, leader: 3, l_d_m: 30.0, dgamma_d_deg: 45.0, dh_m: 0.0}\n"
+        "      - {id: 3, leader: 4, l_d_m: 30.0, dgamma_d_deg: -45.0, dh_m: 0.0}\n"
+        "      - {id: 4, leader: 2, l_d_m: 30.0, dgamma_d_deg: 0.0, dh_m: 5.0}\n"
     )
     # No router listens here: the file is refused before the bus is needed.
     router = f"tcp/127.0.0.1:{free_tcp_port()}"
@@ -78,6 +79,8 @@ def test_formation_file_breaking_a_rule_is_refused_before_anything_is_sent(tmp_p
         "2=udpin:127.0.0.1:29902",
         "--mavlink",
         "3=udpin:127.0.0.1:29903",
+        "--mavlink",
+        "4=udpin:127.0.0.1:29904",
         "--bus",
         router,
         "formations",
@@ -86,7 +89,7 @@ def test_formation_file_breaking_a_rule_is_refused_before_anything_is_sent(tmp_p
     _no_traceback(p)
     assert p.returncode == 2, p.stderr
     assert (
-        f"{bad}: formations[0].rows[1].leader: formation 'ring': airship 2: leader chain 2 -> 3 -> 2 "
+        f"{bad}: formations[0].rows[1].leader: formation 'ring': airship 2: leader chain 2 -> 3 -> 4 -> 2 "
         "never reaches the lead (rule: every leader chain ends at the lead (no cycles)) (line 5)"
     ) in p.stderr
     assert "nothing uploaded; every airship keeps its current formation set" in p.stderr
