@@ -344,7 +344,7 @@ def cmd_formations(a: argparse.Namespace) -> int:
 
 
 def cmd_mission(a: argparse.Namespace) -> int:
-    from ground_station.mavlink_client import GcsError, MissionItemInt
+    from ground_station.mavlink_client import GcsError
     from ground_station.mission_files import MissionItem
 
     ep = _endpoints(a)
@@ -383,6 +383,21 @@ def cmd_mission(a: argparse.Namespace) -> int:
             # ArduPilot numbering: seq 0 is home, stored and never flown (docs/mavlink.md).
             h = mission.home
             items.insert(0, MissionItem.waypoint(h.lat_deg, h.lon_deg, h.alt_m, 0.0))
+        _upload(c, items, a.file, a.timeout)
+    finally:
+        c.close()
+    print(f"airship {target}: mission of {len(mission.items)} item(s) from {a.file} accepted")
+    return EXIT_OK
+
+
+def _upload(c, items: list, path: str, timeout_s: float) -> None:
+    """Upload `items` to client `c`; a refusal naming the vehicle's item also says where that
+    item is in the file (.plan: its items index; WPL: its line)."""
+    import re
+
+    from ground_station.mavlink_client import GcsError, MissionItemInt
+
+    try:
         c.upload_mission(
             [
                 MissionItemInt(
@@ -399,12 +414,30 @@ def cmd_mission(a: argparse.Namespace) -> int:
                 )
                 for it in items
             ],
-            timeout_s=a.timeout,
+            timeout_s=timeout_s,
         )
-    finally:
-        c.close()
-    print(f"airship {target}: mission of {len(mission.items)} item(s) from {a.file} accepted")
-    return EXIT_OK
+    except GcsError as exc:
+        m = re.search(r"\(item (\d+):", str(exc))
+        where = None if m is None else _file_place(path, int(m.group(1)) - (0 if c.is_px4 else 1))
+        if where is None:
+            raise
+        raise GcsError(f"{exc}; in {path} that is {where}") from None
+
+
+def _file_place(path: str, k: int) -> str | None:
+    """Where mission item k (0-based, home excluded) is written in a .plan or WPL file."""
+    from pathlib import Path
+
+    suffix = Path(path).suffix.lower()
+    if k < 0 or suffix in (".yaml", ".yml"):
+        return None  # YAML entries expand (cruise speed, names): no one-to-one place
+    if suffix == ".plan":
+        return f"mission.items[{k}]"
+    for n, line in enumerate(Path(path).read_text(encoding="utf-8").splitlines(), start=1):
+        cols = line.split()
+        if n > 1 and cols and not cols[0].startswith("#") and cols[0] == str(k + 1):
+            return f"line {n} (seq {k + 1})"
+    return None
 
 
 def _read_any_mission(path: str):
@@ -435,6 +468,13 @@ def cmd_start(a: argparse.Namespace) -> int:
         )
     clients, _ = connect(ep, ids, a.timeout)
     try:
+        # Nothing is armed unless the lead has something to fly.
+        lead_items = clients[lead].mission_count(timeout_s=min(a.timeout, 5.0))
+        if lead_items <= (0 if clients[lead].is_px4 else 1):  # ArduPilot counts home
+            raise GcsError(
+                f"not started: the lead, airship {lead}, has no mission "
+                "(upload one with `airship-gcs mission FILE`); nothing was armed"
+            )
         errors = _each(clients, lambda c: c.arm(True), lambda i: "armed")
         if errors:
             raise GcsError(f"not started: {len(errors)} airship(s) did not arm")

@@ -215,6 +215,18 @@ class VehicleClient:
                 self.sysid, FC_COMPONENT_ID, seq, it.frame, it.command, 0, int(it.autocontinue),
                 it.param1, it.param2, it.param3, it.param4, it.x, it.y, it.z, mav.MAV_MISSION_TYPE_MISSION)
 
+    def mission_count(self, timeout_s: float = 5.0) -> int:
+        """Number of mission items the vehicle holds (MISSION_REQUEST_LIST -> MISSION_COUNT)."""
+        for _ in range(3):
+            self.conn.mav.mission_request_list_send(self.sysid, FC_COMPONENT_ID, mav.MAV_MISSION_TYPE_MISSION)
+            try:
+                msg = self.wait("MISSION_COUNT", timeout_s / 3,
+                                lambda m: getattr(m, "mission_type", 0) == mav.MAV_MISSION_TYPE_MISSION)
+            except GcsError:
+                continue
+            return int(msg.count)
+        raise GcsError(f"airship {self.sysid}: no MISSION_COUNT within {timeout_s:.0f} s")
+
     def _mission_failure_text(self, timeout_s: float = 1.0) -> Optional[str]:
         """The STATUSTEXT a vehicle of this project sends with a refused upload ("mission upload
         failed: item 2: frame 1 unsupported ..."), if it comes within timeout_s."""

@@ -212,6 +212,10 @@ def test_missions_round_trip_start_shows_progress_and_rtl_reaches_every_airship(
     f, ep = launch(flight, tmp_path)
     urls = {a["id"]: a["mavlink_url"] for a in json.loads(ep.read_text())["airships"]}
     assert gcs(ep, "formations", str(PAIR)).returncode == 0
+    # Start without a mission on the lead: refused before anything is armed.
+    p = gcs(ep, "start")
+    assert p.returncode == 1 and "the lead, airship 1, has no mission" in p.stderr, p.stderr
+    assert not any(heartbeat(url, i).base_mode & 128 for i, url in urls.items())  # SAFETY_ARMED
 
     # .plan: uploaded to the lead (found from the formation set), read back item for item.
     plan = REPO / "configs" / "missions" / "paper_fig7.plan"
@@ -244,6 +248,7 @@ def test_missions_round_trip_start_shows_progress_and_rtl_reaches_every_airship(
         "airship 1: mission refused: MAV_MISSION_UNSUPPORTED_FRAME (item 1: frame 1 unsupported"
         in p.stderr
     ), p.stderr
+    assert f"; in {bad} that is line 4 (seq 2)" in p.stderr, p.stderr
     assert download_mission(urls[1], 1) == short
 
     # Start: arm all, the follower OFFBOARD, the lead flies the mission.
