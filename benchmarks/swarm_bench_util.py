@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import platform
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,6 +54,7 @@ class ProcSample:
     cpu_s: float
     rss_mib: float
     pss_mib: float = float("nan")
+    threads_cpu_s: dict = None  # type: ignore[assignment]  # thread name -> CPU s (rx-*, tx-*: zenoh)
 
 
 def read_proc(pid: int) -> Optional[ProcSample]:
@@ -76,7 +78,22 @@ def read_proc(pid: int) -> Optional[ProcSample]:
                 pss_kb = int(line.split()[1])
     except (FileNotFoundError, ProcessLookupError, PermissionError):
         pass
-    return ProcSample(pid, cpu, rss_kb / 1024.0, pss_kb / 1024.0)
+    return ProcSample(pid, cpu, rss_kb / 1024.0, pss_kb / 1024.0, _threads(pid))
+
+
+def _threads(pid: int) -> dict[str, float]:
+    """CPU seconds per thread name (digits folded: zenoh's rx-0, rx-1 -> rx-*; the Python main
+    thread and threads it started are named "python" or by their thread name)."""
+    out: dict[str, float] = {}
+    for t in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            st = (t / "stat").read_text()
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+        name = re.sub(r"\d+$", "*", st[st.index("(") + 1:st.rindex(")")])
+        f = st[st.rindex(")") + 2:].split()
+        out[name] = out.get(name, 0.0) + (int(f[11]) + int(f[12])) / CLK_TCK
+    return out
 
 
 def sample_swarm(swarm) -> dict[str, ProcSample]:
@@ -101,10 +118,15 @@ def per_kind(samples: dict[str, ProcSample], wall_s: float,
              base: Optional[dict[str, ProcSample]] = None) -> dict:
     """CPU and memory per process type: count, total and mean CPU seconds (since `base` if
     given), share of one core over `wall_s`, mean and max RSS (MiB)."""
-    kinds: dict[str, list[tuple[float, float]]] = {}
+    kinds: dict[str, list[tuple[float, float, float]]] = {}
+    threads: dict[str, dict[str, float]] = {}
     for name, s in samples.items():
         cpu = s.cpu_s - (base[name].cpu_s if base and name in base else 0.0)
         kinds.setdefault(kind_of(name), []).append((cpu, s.rss_mib, s.pss_mib))
+        th = threads.setdefault(kind_of(name), {})
+        b = base[name].threads_cpu_s if base and name in base and base[name].threads_cpu_s else {}
+        for tn, c in (s.threads_cpu_s or {}).items():
+            th[tn] = th.get(tn, 0.0) + c - b.get(tn, 0.0)
     out = {}
     for k, v in sorted(kinds.items()):
         cpus = [c for c, _, _ in v]
@@ -114,7 +136,10 @@ def per_kind(samples: dict[str, ProcSample], wall_s: float,
                   "cpu_s_mean": round(sum(cpus) / len(v), 3),
                   "cores_used_total": round(sum(cpus) / wall_s, 3) if wall_s > 0 else None,
                   "rss_mib_mean": round(sum(rss) / len(v), 1), "rss_mib_max": round(max(rss), 1),
-                  "pss_mib_mean": round(sum(pss) / len(v), 1)}
+                  "pss_mib_mean": round(sum(pss) / len(v), 1),
+                  "cpu_s_mean_by_thread": {tn: round(c / len(v), 3) for tn, c in
+                                           sorted(threads[k].items(), key=lambda x: -x[1])
+                                           if c / len(v) >= 0.005}}
     return out
 
 
