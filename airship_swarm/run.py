@@ -68,7 +68,7 @@ def fly(swarm: Swarm, progress=None) -> RunResult:
             c.arm(True)
         for i, c in clients.items():
             if i != sc.lead_id:
-                c.set_mode("OFFBOARD")
+                c.set_mode("OFFBOARD", wait_for_setpoints_s=20.0)
         lead.set_mode("MISSION")
         lead.start_mission()
         t_max = sc.success.max_sim_duration_s

@@ -127,7 +127,7 @@ class Flight:
             self.client(a.id).arm(True)
         for a in sc.airships:
             if a.id != sc.lead_id:
-                self.client(a.id).set_mode("OFFBOARD")
+                self.client(a.id).set_mode("OFFBOARD", wait_for_setpoints_s=20.0)
         lead = self.client(sc.lead_id)
         lead.set_mode("MISSION")
         lead.start_mission()

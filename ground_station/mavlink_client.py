@@ -162,14 +162,25 @@ class VehicleClient:
     def arm(self, arm: bool = True) -> None:
         self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0)
 
-    def set_mode(self, name: str) -> None:
-        """Set a mode by name (MANUAL, HOLD, MISSION, OFFBOARD, RTL, LAND, TAKEOFF)."""
+    def set_mode(self, name: str, *, wait_for_setpoints_s: float = 0.0) -> None:
+        """Set a mode by name (MANUAL, HOLD, MISSION, OFFBOARD, RTL, LAND, TAKEOFF).
+        wait_for_setpoints_s: OFFBOARD is refused until the onboard module streams setpoints;
+        keep asking that long (wall s) while it starts up."""
         flag = float(mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
         if self.is_px4:
             main, sub = PX4_MODES[name]
-            self.command(mav.MAV_CMD_DO_SET_MODE, flag, float(main), float(sub))
+            args = (flag, float(main), float(sub))
         else:
-            self.command(mav.MAV_CMD_DO_SET_MODE, flag, float(BLIMP_MODES[name]))
+            args = (flag, float(BLIMP_MODES[name]))
+        deadline = time.monotonic() + wait_for_setpoints_s
+        while True:
+            try:
+                self.command(mav.MAV_CMD_DO_SET_MODE, *args)
+                return
+            except GcsError as exc:
+                if "NO_SETPOINT" not in str(exc) or time.monotonic() > deadline:
+                    raise
+            self.wait("HEARTBEAT", 1.0)
 
     def mode_name(self) -> Optional[str]:
         return mode_name_of(self.heartbeat.custom_mode, self.heartbeat.autopilot)

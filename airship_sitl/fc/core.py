@@ -365,9 +365,11 @@ class FlightController:
         if mode is FlightMode.MISSION:
             ref = self.sequencer.update(self._p(s), s.t_s, self._seq_ctx())
             self._mission_events()
+            if self._companion_steers():
+                # Also once the mission is complete: the lead's dynamics stop it short of the
+                # final target; the vehicle's own hold would let it coast past.
+                return self._sp_ref  # type: ignore[return-value]
             if ref is not None:
-                if self._companion_steers():
-                    return self._sp_ref  # type: ignore[return-value]
                 return ref
             if self._hold_target is None:
                 self._hold_target = self._p(s)
