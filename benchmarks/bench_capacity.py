@@ -42,16 +42,26 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from swarm_bench_util import (DEFAULT_PORT_OFFSET, load, lockstep_stats, machine,  # noqa: E402
-                              mem_available_gb, per_kind, sample_swarm, start_flight,
-                              swarm_scenario, wait_sim)
+from swarm_bench_util import (
+    DEFAULT_PORT_OFFSET,
+    load,
+    lockstep_stats,
+    machine,
+    mem_available_gb,
+    per_kind,
+    sample_swarm,
+    start_flight,
+    swarm_scenario,
+    wait_sim,
+)
 
 NOMINAL_POS_HZ = 5.0  # SR_POS_HZ default (airship_sitl/fc/params.py)
 RATE_TOLERANCE = 0.05
 
 
-def telemetry_rates(tlog_dir: Path, ids: list[int], t0_s: float, t1_s: float,
-                    w0_unix_s: float, w1_unix_s: float) -> dict:
+def telemetry_rates(
+    tlog_dir: Path, ids: list[int], t0_s: float, t1_s: float, w0_unix_s: float, w1_unix_s: float
+) -> dict:
     """GLOBAL_POSITION_INT per airship over the window, per sim second and per wall second."""
     from airship_common.tlog import MSG_GLOBAL_POSITION_INT, read_tlog
 
@@ -71,8 +81,9 @@ def telemetry_rates(tlog_dir: Path, ids: list[int], t0_s: float, t1_s: float,
     return out
 
 
-def measure(n: int, layout: str, sim_seconds: float, warmup_s: float, port_offset: int,
-            work: Path) -> dict:
+def measure(
+    n: int, layout: str, sim_seconds: float, warmup_s: float, port_offset: int, work: Path
+) -> dict:
     from airship_swarm.launcher import Swarm, SwarmOptions
 
     os.environ.pop("AIRSHIP_PROFILE_DIR", None)
@@ -139,18 +150,25 @@ def measure(n: int, layout: str, sim_seconds: float, warmup_s: float, port_offse
         "lag_max_s": round(max(lags + [lag_end]), 3),
         "behind_ticks_window": st1.behind_ticks - st0.behind_ticks,
         "mean_round_trip_ms_window": round(
-            1e3 * (st1.mean_round_trip_s * st1.ticks - st0.mean_round_trip_s * st0.ticks)
-            / max(1, st1.ticks - st0.ticks), 3),
+            1e3
+            * (st1.mean_round_trip_s * st1.ticks - st0.mean_round_trip_s * st0.ticks)
+            / max(1, st1.ticks - st0.ticks),
+            3,
+        ),
         "lockstep_whole_run": lockstep_stats(master),
         "gpi_hz_sim": {"min": round(min(sim_rates), 3), "max": round(max(sim_rates), 3)},
         "gpi_hz_wall": {"min": round(min(wall_rates), 3), "max": round(max(wall_rates), 3)},
         "rss_mib_per_airship": round(rss_airship, 1),
-        "pss_mib_per_airship": round(sum(kinds[k]["pss_mib_mean"] for k in ("sitl", "autopilot")
-                                         if k in kinds), 1),
+        "pss_mib_per_airship": round(
+            sum(kinds[k]["pss_mib_mean"] for k in ("sitl", "autopilot") if k in kinds), 1
+        ),
         "rss_gib_total": round(sum(s.rss_mib for s in samples.values()) / 1024, 2),
         "per_process_type": kinds,
-        "wall_s": {"start_up": round(w_up - w_start, 1), "upload_arm": round(w_flying - w_up, 1),
-                   "stop": round(w_stopped - w1, 1)},
+        "wall_s": {
+            "start_up": round(w_up - w_start, 1),
+            "upload_arm": round(w_flying - w_up, 1),
+            "stop": round(w_stopped - w1, 1),
+        },
         "load_avg_end": [round(x, 2) for x in os.getloadavg()],
     }
 
@@ -175,8 +193,13 @@ def main() -> None:
             need = n * per_airship_gib + launcher_gib
             avail = mem_available_gb()
             if need > args.mem_limit_gb or need > 0.9 * avail:
-                points.append({"n": n, "not_run": f"would need {need:.1f} GB "
-                               f"(limit {args.mem_limit_gb} GB, available {avail:.1f} GB)"})
+                points.append(
+                    {
+                        "n": n,
+                        "not_run": f"would need {need:.1f} GB "
+                        f"(limit {args.mem_limit_gb} GB, available {avail:.1f} GB)",
+                    }
+                )
                 continue
         try:
             p = measure(n, args.layout, args.sim_seconds, args.warmup_s, args.port_offset, work)
@@ -185,19 +208,42 @@ def main() -> None:
             print(json.dumps(points[-1]), file=sys.stderr, flush=True)
             continue
         points.append(p)
-        print(json.dumps({k: p[k] for k in ("n", "holds_real_time", "window_speedup", "lag_end_s",
-                                             "gpi_hz_wall", "rss_mib_per_airship")}),
-              file=sys.stderr, flush=True)
+        print(
+            json.dumps(
+                {
+                    k: p[k]
+                    for k in (
+                        "n",
+                        "holds_real_time",
+                        "window_speedup",
+                        "lag_end_s",
+                        "gpi_hz_wall",
+                        "rss_mib_per_airship",
+                    )
+                }
+            ),
+            file=sys.stderr,
+            flush=True,
+        )
         per_airship_gib = p["rss_mib_per_airship"] / 1024
         launcher_gib = p["per_process_type"].get("launcher", {}).get("rss_mib_max", 0) / 1024
     held = [p["n"] for p in points if p.get("holds_real_time")]
-    print(json.dumps({
-        "benchmark": "capacity", "target": "largest N holding real time >= 50",
-        "machine": machine(), "speedup": 1.0, "sim_seconds": args.sim_seconds,
-        "warmup_s": args.warmup_s, "nominal_gpi_hz": NOMINAL_POS_HZ,
-        "largest_n_holding_real_time": max(held) if held else None,
-        "points": points,
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                "benchmark": "capacity",
+                "target": "largest N holding real time >= 50",
+                "machine": machine(),
+                "speedup": 1.0,
+                "sim_seconds": args.sim_seconds,
+                "warmup_s": args.warmup_s,
+                "nominal_gpi_hz": NOMINAL_POS_HZ,
+                "largest_n_holding_real_time": max(held) if held else None,
+                "points": points,
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

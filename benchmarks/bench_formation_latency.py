@@ -33,6 +33,7 @@ Needs CAP_NET_RAW (root) for the packet socket.
 from __future__ import annotations
 
 import argparse
+import bisect
 import json
 import logging
 import multiprocessing as mp
@@ -48,8 +49,15 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from swarm_bench_util import (DEFAULT_PORT_OFFSET, load, lockstep_stats, machine,  # noqa: E402
-                              read_proc, start_flight, swarm_scenario, wait_sim)
+from swarm_bench_util import (
+    DEFAULT_PORT_OFFSET,
+    load,
+    lockstep_stats,
+    machine,
+    start_flight,
+    swarm_scenario,
+    wait_sim,
+)
 
 ETH_P_ALL = 0x0003
 PACKET_OUTGOING = 4
@@ -75,19 +83,19 @@ def _filter_prog(router_port: int, udp_lo: int, udp_hi: int) -> bytes:
         prog.append((op, t_true - at - 1, t_false - at - 1, k))
 
     prog.append((0x20, 0, 0, _SKF_AD_PKTTYPE & 0xFFFFFFFF))  # 0
-    j(0x15, PACKET_OUTGOING, 2, D)                           # 1
-    prog.append((0x30, 0, 0, 9))                             # 2
-    j(0x15, 17, 4, 8)                                        # 3 udp? else tcp test at 8
-    prog.append((0xB1, 0, 0, 0))                             # 4
-    prog.append((0x48, 0, 0, 2))                             # 5
-    j(0x35, udp_lo, 7, D)                                    # 6 port >= lo
-    j(0x25, udp_hi, D, A)                                    # 7 port > hi -> drop
-    j(0x15, 6, 9, D)                                         # 8 tcp?
-    prog.append((0xB1, 0, 0, 0))                             # 9
-    prog.append((0x48, 0, 0, 2))                             # 10
-    j(0x15, router_port, A, D)                               # 11
-    prog.append((0x06, 0, 0, 0xFFFF))                        # 12 accept
-    prog.append((0x06, 0, 0, 0))                             # 13 drop
+    j(0x15, PACKET_OUTGOING, 2, D)  # 1
+    prog.append((0x30, 0, 0, 9))  # 2
+    j(0x15, 17, 4, 8)  # 3 udp? else tcp test at 8
+    prog.append((0xB1, 0, 0, 0))  # 4
+    prog.append((0x48, 0, 0, 2))  # 5
+    j(0x35, udp_lo, 7, D)  # 6 port >= lo
+    j(0x25, udp_hi, D, A)  # 7 port > hi -> drop
+    j(0x15, 6, 9, D)  # 8 tcp?
+    prog.append((0xB1, 0, 0, 0))  # 9
+    prog.append((0x48, 0, 0, 2))  # 10
+    j(0x15, router_port, A, D)  # 11
+    prog.append((0x06, 0, 0, 0xFFFF))  # 12 accept
+    prog.append((0x06, 0, 0, 0))  # 13 drop
     return b"".join(struct.pack("HBBI", op, jt, jf, k) for op, jt, jf, k in prog)
 
 
@@ -105,15 +113,15 @@ def _capture(router_port: int, udp_lo: int, udp_hi: int, stop, ready, q) -> None
     s.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
     s.bind(("lo", 0))
     s.settimeout(0.2)
-    gpi_re = re.compile(rb"\xfd(.)[\x00\x01]..(.).\x21\x00\x00", re.S)
-    leader_ev: list[tuple[int, int, int]] = []   # (t_ns, sysid, time_boot_ms)
-    setp_ev: list[tuple[int, int, int]] = []     # (t_ns, dst port, time_boot_ms)
+    gpi_re = re.compile(rb"\xfd(.)[\x00\x01]..(.).\x21\x00\x00", re.DOTALL)
+    leader_ev: list[tuple[int, int, int]] = []  # (t_ns, sysid, time_boot_ms)
+    setp_ev: list[tuple[int, int, int]] = []  # (t_ns, dst port, time_boot_ms)
     packets = 0
     ready.set()
     while not stop.is_set():
         try:
             data, anc, _flags, _addr = s.recvmsg(65535, 64)
-        except socket.timeout:
+        except TimeoutError:
             continue
         packets += 1
         t_ns = 0
@@ -125,33 +133,41 @@ def _capture(router_port: int, udp_lo: int, udp_hi: int, stop, ready, q) -> None
         proto = data[9]
         if proto == 17:
             dport = struct.unpack_from(">H", data, ihl + 2)[0]
-            p = data[ihl + 8:]
+            p = data[ihl + 8 :]
             at = 0
             while at + 12 <= len(p) and p[at] == 0xFD:
                 plen = p[at + 1]
                 msgid = p[at + 7] | (p[at + 8] << 8) | (p[at + 9] << 16)
                 if msgid == MSG_SET_POSITION_TARGET_LOCAL_NED:
-                    body = bytes(p[at + 10:at + 10 + plen]) + b"\0" * 4
+                    body = bytes(p[at + 10 : at + 10 + plen]) + b"\0" * 4
                     setp_ev.append((t_ns, dport, struct.unpack_from("<I", body)[0]))
                 at += 12 + plen + (13 if p[at + 2] & 1 else 0)
         elif proto == 6:
             doff = ((data[ihl + 12] >> 4) & 0xF) * 4
-            p = data[ihl + doff:]
+            p = data[ihl + doff :]
             for m in gpi_re.finditer(p):
                 plen, sysid = m.group(1)[0], m.group(2)[0]
-                body = bytes(p[m.end():m.end() + plen]) + b"\0" * 4
+                body = bytes(p[m.end() : m.end() + plen]) + b"\0" * 4
                 leader_ev.append((t_ns, sysid, struct.unpack_from("<I", body)[0]))
     stats = s.getsockopt(SOL_PACKET, PACKET_STATISTICS, 8)
     tp_packets, tp_drops = struct.unpack("II", stats)
     s.close()
     usage = os.times()
-    q.put({"leader": leader_ev, "setpoints": setp_ev, "packets": packets,
-           "kernel_packets": tp_packets, "kernel_drops": tp_drops,
-           "cpu_s": usage.user + usage.system})
+    q.put(
+        {
+            "leader": leader_ev,
+            "setpoints": setp_ev,
+            "packets": packets,
+            "kernel_packets": tp_packets,
+            "kernel_drops": tp_drops,
+            "cpu_s": usage.user + usage.system,
+        }
+    )
 
 
-def latencies(leader_ev, setp_ev, pairs: list[tuple[int, int]], port_of: dict[int, int],
-              quantum_ms: int) -> tuple[list[float], dict]:
+def latencies(
+    leader_ev, setp_ev, pairs: list[tuple[int, int]], port_of: dict[int, int], quantum_ms: int
+) -> tuple[list[float], dict]:
     """Latency samples (ms) of every (leader, follower) pair: L(k) of the leader -> the
     follower's setpoint of tick k+1 (see the module docstring)."""
     sp_by_port: dict[int, list[tuple[int, int]]] = {}
@@ -175,8 +191,6 @@ def latencies(leader_ev, setp_ev, pairs: list[tuple[int, int]], port_of: dict[in
     out: list[float] = []
     unmatched = 0
     per_pair = {}
-    import bisect
-
     for lead, fol in pairs:
         ls = sorted(by_leader.get(lead, []))
         mine = own.get(lead, [])
@@ -202,12 +216,19 @@ def pct(xs: list[float], q: float) -> float:
     s = sorted(xs)
     if not s:
         return float("nan")
-    i = min(len(s) - 1, max(0, int(round(q / 100 * (len(s) - 1)))))
+    i = min(len(s) - 1, max(0, round(q / 100 * (len(s) - 1))))
     return s[i]
 
 
-def measure(n: int, layout: str, speedup: float | None, sim_seconds: float, warmup_s: float,
-            port_offset: int, work: Path) -> dict:
+def measure(
+    n: int,
+    layout: str,
+    speedup: float | None,
+    sim_seconds: float,
+    warmup_s: float,
+    port_offset: int,
+    work: Path,
+) -> dict:
     from airship_sitl.links.ports import default_ports
     from airship_swarm.launcher import Swarm, SwarmOptions, free_tcp_port
 
@@ -218,12 +239,18 @@ def measure(n: int, layout: str, speedup: float | None, sim_seconds: float, warm
     port_of = {i: default_ports(i, port_offset).companion_local for i in sc.airship_ids}
     rows = {r.id: r.leader for r in sc.formations[0].rows}
     pairs = [(ld, i) for i, ld in rows.items() if ld != 0]
-    opts = SwarmOptions(speedup=speedup, run_dir=run_dir, port_offset=port_offset,
-                        router_endpoint=f"tcp/127.0.0.1:{router_port}")
+    opts = SwarmOptions(
+        speedup=speedup,
+        run_dir=run_dir,
+        port_offset=port_offset,
+        router_endpoint=f"tcp/127.0.0.1:{router_port}",
+    )
     ctx = mp.get_context("spawn")
     stop, ready, q = ctx.Event(), ctx.Event(), ctx.Queue()
-    cap = ctx.Process(target=_capture, args=(router_port, min(port_of.values()),
-                                             max(port_of.values()), stop, ready, q))
+    cap = ctx.Process(
+        target=_capture,
+        args=(router_port, min(port_of.values()), max(port_of.values()), stop, ready, q),
+    )
     clients = []
     with Swarm(sc, opts) as swarm:
         swarm.start(timeout_s=60.0 + 8.0 * n)
@@ -243,24 +270,43 @@ def measure(n: int, layout: str, speedup: float | None, sim_seconds: float, warm
         cap.join(10.0)
         for c in clients:
             c.close()
-    samples, info = latencies(res["leader"], res["setpoints"], pairs, port_of,
-                              int(round(sc.simulation.formation_period_s * 1000)))
+    samples, info = latencies(
+        res["leader"],
+        res["setpoints"],
+        pairs,
+        port_of,
+        round(sc.simulation.formation_period_s * 1000),
+    )
     return {
-        "n": n, "layout": layout, "speedup": "max" if speedup is None else speedup,
-        "window_sim_s": round(t1 - t0, 2), "window_wall_s": round(w1 - w0, 2),
-        "pairs": len(pairs), "samples": len(samples),
-        "latency_ms": {"p50": round(pct(samples, 50), 3), "p90": round(pct(samples, 90), 3),
-                       "p99": round(pct(samples, 99), 3),
-                       "min": round(min(samples), 3) if samples else None,
-                       "max": round(max(samples), 3) if samples else None},
+        "n": n,
+        "layout": layout,
+        "speedup": "max" if speedup is None else speedup,
+        "window_sim_s": round(t1 - t0, 2),
+        "window_wall_s": round(w1 - w0, 2),
+        "pairs": len(pairs),
+        "samples": len(samples),
+        "latency_ms": {
+            "p50": round(pct(samples, 50), 3),
+            "p90": round(pct(samples, 90), 3),
+            "p99": round(pct(samples, 99), 3),
+            "min": round(min(samples), 3) if samples else None,
+            "max": round(max(samples), 3) if samples else None,
+        },
         "tick_period_wall_ms": round(1e3 * (w1 - w0) / max(1, st1.ticks - st0.ticks), 3),
         "mean_round_trip_ms_window": round(
-            1e3 * (st1.mean_round_trip_s * st1.ticks - st0.mean_round_trip_s * st0.ticks)
-            / max(1, st1.ticks - st0.ticks), 3),
-        "capture": {"leader_messages": len(res["leader"]), "setpoints": len(res["setpoints"]),
-                    "packets_filtered_in": res["packets"], "kernel_drops": res["kernel_drops"],
-                    "unmatched": info["unmatched"],
-                    "cpu_cores_used": round(res["cpu_s"] / (w1 - w0), 3)},
+            1e3
+            * (st1.mean_round_trip_s * st1.ticks - st0.mean_round_trip_s * st0.ticks)
+            / max(1, st1.ticks - st0.ticks),
+            3,
+        ),
+        "capture": {
+            "leader_messages": len(res["leader"]),
+            "setpoints": len(res["setpoints"]),
+            "packets_filtered_in": res["packets"],
+            "kernel_drops": res["kernel_drops"],
+            "unmatched": info["unmatched"],
+            "cpu_cores_used": round(res["cpu_s"] / (w1 - w0), 3),
+        },
         "samples_per_pair": info["samples_per_pair"],
         "lockstep_whole_run": lockstep_stats(swarm.master),
         "load_avg_end": [round(x, 2) for x in os.getloadavg()],
@@ -279,14 +325,23 @@ def main() -> None:
     logging.basicConfig(level=logging.WARNING)
     speedup = None if args.speedup == "max" else float(args.speedup)
     work = Path(tempfile.mkdtemp(prefix="bench_latency_"))
-    r = measure(args.n, args.layout, speedup, args.sim_seconds, args.warmup_s, args.port_offset,
-                work)
-    print(json.dumps({"benchmark": "formation_latency",
-                      "target": "p99 < 5 ms at real time with 20 airships",
-                      "method": "AF_PACKET capture on lo, kernel time stamps: leader module's TCP "
-                                "segment to the router with its GLOBAL_POSITION_INT -> follower "
-                                "module's SET_POSITION_TARGET_LOCAL_NED datagram of the next tick",
-                      "machine": machine(), "result": r}, indent=2))
+    r = measure(
+        args.n, args.layout, speedup, args.sim_seconds, args.warmup_s, args.port_offset, work
+    )
+    print(
+        json.dumps(
+            {
+                "benchmark": "formation_latency",
+                "target": "p99 < 5 ms at real time with 20 airships",
+                "method": "AF_PACKET capture on lo, kernel time stamps: leader module's TCP "
+                "segment to the router with its GLOBAL_POSITION_INT -> follower "
+                "module's SET_POSITION_TARGET_LOCAL_NED datagram of the next tick",
+                "machine": machine(),
+                "result": r,
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

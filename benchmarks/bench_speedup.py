@@ -9,7 +9,8 @@ JSON with
 - the LockstepMaster stats (mean round trip per tick = tick overhead + the slowest participant's
   work);
 - CPU seconds and RSS per process type (sitl, autopilot, launcher = this process: router, master,
-  ground station), read from /proc/<pid>/stat and /proc/<pid>/status just before the swarm stops;
+  ground station), read from /proc/<pid>/stat and /proc/<pid>/status when the clock starts and
+  just before the swarm stops (flight = the difference; start-up = imports, numba cache, links);
 - whether the scenario passed (a fast but failed flight is no result);
 - with ``--profile DIR``: every child runs under cProfile (AIRSHIP_PROFILE_DIR) and the top
   functions by own time per process type are added. Profiling slows the run; its speed-up is
@@ -33,9 +34,15 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from swarm_bench_util import (DEFAULT_PORT_OFFSET, FIG7, load, lockstep_stats, machine,  # noqa: E402
-                              per_kind, sample_swarm)
-
+from swarm_bench_util import (
+    DEFAULT_PORT_OFFSET,
+    FIG7,
+    load,
+    lockstep_stats,
+    machine,
+    per_kind,
+    sample_swarm,
+)
 
 WAITS = ("acquire' of '_thread.lock", "select", "poll", "sleep", "recv_into")
 
@@ -69,13 +76,24 @@ def top_costs(prof_dir: Path, top: int = 12) -> dict:
             "processes": len(files),
             "profiled_s_total": round(total, 2),
             "waiting_share": round(wait_s / total, 3) if total else None,
-            "top_tottime": [{"function": r[3], "tottime_s": round(r[0], 2),
-                             "share": round(r[0] / total, 3) if total else None,
-                             "calls": r[2]} for r in own[:top]],
-            "top_cumtime": [{"function": r[3], "cumtime_s": round(r[0], 2),
-                                     "calls": r[2],
-                                     "ms_per_call": round(1e3 * r[0] / r[2], 3) if r[2] else None}
-                                    for r in cum[:top]],
+            "top_tottime": [
+                {
+                    "function": r[3],
+                    "tottime_s": round(r[0], 2),
+                    "share": round(r[0] / total, 3) if total else None,
+                    "calls": r[2],
+                }
+                for r in own[:top]
+            ],
+            "top_cumtime": [
+                {
+                    "function": r[3],
+                    "cumtime_s": round(r[0], 2),
+                    "calls": r[2],
+                    "ms_per_call": round(1e3 * r[0] / r[2], 3) if r[2] else None,
+                }
+                for r in cum[:top]
+            ],
         }
     return out
 
@@ -104,6 +122,7 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
     with Swarm(sc, opts) as swarm:
         swarm.start()
         wall_started = time.monotonic()
+        started = sample_swarm(swarm)
         result = fly(swarm)
         samples = sample_swarm(swarm)
         assert swarm.master is not None
@@ -121,12 +140,21 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
         "sim_time_s": round(stats["sim_time_s"], 2),
         "speedup_clock": round(stats["achieved_speedup"], 2),
         "speedup_whole_command": round(stats["sim_time_s"] / (wall_end - wall0), 2),
-        "wall_s": {"start_up": round(wall_started - wall0, 2), "clock": round(clock_wall_s, 2),
-                   "stop": round(wall_stopped - wall_started - result.wall_time_s, 2),
-                   "report": round(wall_end - wall_stopped, 2), "total": round(wall_end - wall0, 2)},
+        "wall_s": {
+            "start_up": round(wall_started - wall0, 2),
+            "clock": round(clock_wall_s, 2),
+            "stop": round(wall_stopped - wall_started - result.wall_time_s, 2),
+            "report": round(wall_end - wall_stopped, 2),
+            "total": round(wall_end - wall0, 2),
+        },
         "lockstep": stats,
         "mean_round_trip_ms": round(1e3 * stats["mean_round_trip_s"], 3),
-        "cpu_per_process_type": per_kind(samples, clock_wall_s),
+        "cpu_per_process_type": per_kind(samples, clock_wall_s, started),
+        "cpu_ms_per_tick_per_process": {
+            k: round(1e3 * v["cpu_s_mean"] / max(1, stats["ticks"]), 3)
+            for k, v in per_kind(samples, clock_wall_s, started).items()
+        },
+        "cpu_start_up_per_process_type": per_kind(started, wall_started - wall0),
         "load_avg_before": [round(x, 2) for x in load_before],
         "load_avg_after": [round(x, 2) for x in os.getloadavg()],
     }
@@ -140,8 +168,12 @@ def main() -> None:
     ap.add_argument("--scenario", type=Path, default=FIG7)
     ap.add_argument("--out", type=Path, default=Path("/tmp/bench_speedup"))
     ap.add_argument("--port-offset", type=int, default=DEFAULT_PORT_OFFSET)
-    ap.add_argument("--profile", type=Path, default=None,
-                    help="also run once under cProfile, profiles into this directory")
+    ap.add_argument(
+        "--profile",
+        type=Path,
+        default=None,
+        help="also run once under cProfile, profiles into this directory",
+    )
     ap.add_argument("--no-plain", action="store_true", help="only the profiled run")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
@@ -150,8 +182,17 @@ def main() -> None:
         runs.append(run(args.scenario, args.out / "plain", args.port_offset, None))
     if args.profile is not None:
         runs.append(run(args.scenario, args.out / "profiled", args.port_offset, args.profile))
-    print(json.dumps({"benchmark": "speedup", "target": ">= 30x sim s per wall s on 2 cores",
-                      "machine": machine(), "runs": runs}, indent=2))
+    print(
+        json.dumps(
+            {
+                "benchmark": "speedup",
+                "target": ">= 30x sim s per wall s on 2 cores",
+                "machine": machine(),
+                "runs": runs,
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -13,7 +13,6 @@ import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 import yaml
 
@@ -27,9 +26,12 @@ DEFAULT_PORT_OFFSET = 16000  # ports 30550..32154: below the ephemeral range, of
 def machine() -> dict:
     """Machine facts every benchmark prints (the machine is shared: the load average matters)."""
     la = os.getloadavg()
-    return {"cpus": os.cpu_count(), "python": platform.python_version(),
-            "load_avg_1_5_15min": [round(x, 2) for x in la],
-            "mem_total_gb": round(_meminfo_kb("MemTotal") / 2**20, 1)}
+    return {
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "load_avg_1_5_15min": [round(x, 2) for x in la],
+        "mem_total_gb": round(_meminfo_kb("MemTotal") / 2**20, 1),
+    }
 
 
 def _meminfo_kb(key: str) -> int:
@@ -57,7 +59,7 @@ class ProcSample:
     threads_cpu_s: dict = None  # type: ignore[assignment]  # thread name -> CPU s (rx-*, tx-*: zenoh)
 
 
-def read_proc(pid: int) -> Optional[ProcSample]:
+def read_proc(pid: int) -> ProcSample | None:
     """utime + stime from /proc/<pid>/stat (fields 14, 15, in clock ticks) and VmRSS from
     /proc/<pid>/status; None when the process is gone."""
     try:
@@ -65,7 +67,7 @@ def read_proc(pid: int) -> Optional[ProcSample]:
         status = Path(f"/proc/{pid}/status").read_text()
     except (FileNotFoundError, ProcessLookupError):
         return None
-    fields = stat[stat.rindex(")") + 2:].split()  # the command name may contain spaces
+    fields = stat[stat.rindex(")") + 2 :].split()  # the command name may contain spaces
     cpu = (int(fields[11]) + int(fields[12])) / CLK_TCK
     rss_kb = 0
     for line in status.splitlines():
@@ -90,8 +92,8 @@ def _threads(pid: int) -> dict[str, float]:
             st = (t / "stat").read_text()
         except (FileNotFoundError, ProcessLookupError):
             continue
-        name = re.sub(r"\d+$", "*", st[st.index("(") + 1:st.rindex(")")])
-        f = st[st.rindex(")") + 2:].split()
+        name = re.sub(r"\d+$", "*", st[st.index("(") + 1 : st.rindex(")")])
+        f = st[st.rindex(")") + 2 :].split()
         out[name] = out.get(name, 0.0) + (int(f[11]) + int(f[12])) / CLK_TCK
     return out
 
@@ -114,8 +116,9 @@ def kind_of(name: str) -> str:
     return name.split("-")[0]  # sitl-3 -> sitl, autopilot-3 -> autopilot, launcher
 
 
-def per_kind(samples: dict[str, ProcSample], wall_s: float,
-             base: Optional[dict[str, ProcSample]] = None) -> dict:
+def per_kind(
+    samples: dict[str, ProcSample], wall_s: float, base: dict[str, ProcSample] | None = None
+) -> dict:
     """CPU and memory per process type: count, total and mean CPU seconds (since `base` if
     given), share of one core over `wall_s`, mean and max RSS (MiB)."""
     kinds: dict[str, list[tuple[float, float, float]]] = {}
@@ -132,14 +135,20 @@ def per_kind(samples: dict[str, ProcSample], wall_s: float,
         cpus = [c for c, _, _ in v]
         rss = [r for _, r, _ in v]
         pss = [p for _, _, p in v]
-        out[k] = {"processes": len(v), "cpu_s_total": round(sum(cpus), 2),
-                  "cpu_s_mean": round(sum(cpus) / len(v), 3),
-                  "cores_used_total": round(sum(cpus) / wall_s, 3) if wall_s > 0 else None,
-                  "rss_mib_mean": round(sum(rss) / len(v), 1), "rss_mib_max": round(max(rss), 1),
-                  "pss_mib_mean": round(sum(pss) / len(v), 1),
-                  "cpu_s_mean_by_thread": {tn: round(c / len(v), 3) for tn, c in
-                                           sorted(threads[k].items(), key=lambda x: -x[1])
-                                           if c / len(v) >= 0.005}}
+        out[k] = {
+            "processes": len(v),
+            "cpu_s_total": round(sum(cpus), 2),
+            "cpu_s_mean": round(sum(cpus) / len(v), 3),
+            "cores_used_total": round(sum(cpus) / wall_s, 3) if wall_s > 0 else None,
+            "rss_mib_mean": round(sum(rss) / len(v), 1),
+            "rss_mib_max": round(max(rss), 1),
+            "pss_mib_mean": round(sum(pss) / len(v), 1),
+            "cpu_s_mean_by_thread": {
+                tn: round(c / len(v), 3)
+                for tn, c in sorted(threads[k].items(), key=lambda x: -x[1])
+                if c / len(v) >= 0.005
+            },
+        }
     return out
 
 
@@ -158,8 +167,16 @@ def lockstep_stats(master) -> dict:
 # N-airship scenarios
 # ------------------------------------------------------------------------------------------------
 
-def swarm_scenario(n: int, layout: str, out_dir: Path, *, spacing_m: float = 30.0,
-                   leg_m: float = 2000.0, sim_limit_s: float = 3600.0) -> Path:
+
+def swarm_scenario(
+    n: int,
+    layout: str,
+    out_dir: Path,
+    *,
+    spacing_m: float = 30.0,
+    leg_m: float = 2000.0,
+    sim_limit_s: float = 3600.0,
+) -> Path:
     """Write an N-airship scenario (as800 model, fig7's origin, calm air) to out_dir and return
     its path. layout "chain": airship i+1 follows airship i, 30 m straight behind (a column);
     "tree": binary tree, airship i follows airship i // 2, children 45 deg behind-left and
@@ -169,33 +186,51 @@ def swarm_scenario(n: int, layout: str, out_dir: Path, *, spacing_m: float = 30.
     base = yaml.safe_load(FIG7.read_text())
     ships, rows = [], []
     rows.append({"id": 1, "leader": 0, "l_d_m": 5.0, "dgamma_d_deg": 0.0, "dh_m": 40.0})
-    cols = max(1, int(round(n ** 0.5)))
+    cols = max(1, round(n**0.5))
     for i in range(1, n + 1):
         # Grid start: rows behind the lead; an airship settles into its slot from there.
         r, c = divmod(i - 1, cols)
         east = (c - (cols - 1) / 2.0) * spacing_m
-        ships.append({"id": i, "model": "as800.yaml",
-                      "start": {"north_m": -r * spacing_m, "east_m": east, "h_up_m": 40.0,
-                                "yaw_deg": 0.0}})
+        ships.append(
+            {
+                "id": i,
+                "model": "as800.yaml",
+                "start": {
+                    "north_m": -r * spacing_m,
+                    "east_m": east,
+                    "h_up_m": 40.0,
+                    "yaw_deg": 0.0,
+                },
+            }
+        )
         if i == 1:
             continue
         if layout == "chain":
-            rows.append({"id": i, "leader": i - 1, "l_d_m": spacing_m, "dgamma_d_deg": 0.0,
-                         "dh_m": 0.0})
+            rows.append(
+                {"id": i, "leader": i - 1, "l_d_m": spacing_m, "dgamma_d_deg": 0.0, "dh_m": 0.0}
+            )
         elif layout == "tree":
             side = 45.0 if i % 2 else -45.0
-            rows.append({"id": i, "leader": i // 2, "l_d_m": spacing_m, "dgamma_d_deg": side,
-                         "dh_m": 0.0})
+            rows.append(
+                {"id": i, "leader": i // 2, "l_d_m": spacing_m, "dgamma_d_deg": side, "dh_m": 0.0}
+            )
         else:
             raise ValueError(f"layout {layout!r}: expected chain or tree")
     sc = {
         "name": f"bench_{layout}_{n}",
         "description": f"benchmark swarm: {n} as800 airships, followers in a {layout}",
-        "seed": base["seed"], "origin": base["origin"], "airships": ships,
-        "wind": {"W20_mps": 0.0, "turbulence": "none"}, "obstacles": [],
-        "formations": [{"name": layout, "rows": rows}], "initial_formation": layout,
-        "mission": {"acceptance_radius_m": 10.0, "cruise_speed_mps": 2.5,
-                    "items": [{"waypoint": {"north_m": leg_m, "east_m": 0.0, "h_up_m": 40.0}}]},
+        "seed": base["seed"],
+        "origin": base["origin"],
+        "airships": ships,
+        "wind": {"W20_mps": 0.0, "turbulence": "none"},
+        "obstacles": [],
+        "formations": [{"name": layout, "rows": rows}],
+        "initial_formation": layout,
+        "mission": {
+            "acceptance_radius_m": 10.0,
+            "cruise_speed_mps": 2.5,
+            "items": [{"waypoint": {"north_m": leg_m, "east_m": 0.0, "h_up_m": 40.0}}],
+        },
         "success": dict(base["success"], max_sim_duration_s=sim_limit_s),
         "simulation": base["simulation"],
     }
@@ -223,7 +258,9 @@ def start_flight(swarm) -> list:
     sc, o = swarm.scenario, swarm.opts
     res = upload_formation_set(swarm.bus, formation_set_of(sc), sc.airship_ids, timeout_s=60.0)
     if not res.ok:
-        raise GcsError(f"formation set not accepted: rejected {res.rejected}, missing {list(res.missing)}")
+        raise GcsError(
+            f"formation set not accepted: rejected {res.rejected}, missing {list(res.missing)}"
+        )
     clients = {}
     for a in sc.airships:
         url = f"udpin:127.0.0.1:{default_ports(a.id, o.port_offset).api_remote}"
