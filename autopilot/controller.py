@@ -78,13 +78,16 @@ class OwnState:
 
     With v_ned_mps the follower speed laws subtract the drift v_ned - u (cos psi, sin psi) (wind,
     sideslip) from what they ask of u, so a formation in wind keeps its distance; without it the
-    drift is taken as zero."""
+    drift is taken as zero. airspeed_mps (m/s, magnitude of the air velocity, e.g. MAVLink
+    VFR_HUD.airspeed) with v_ned_mps gives a wind estimate: column and oblique followers then
+    turn without the wind's bias (heading.place_heading_offset)."""
 
     p_ned_m: tuple[float, float, float]
     psi_rad: float
     u_mps: float
     h_up_m: float
     v_ned_mps: tuple[float, float, float] | None = None
+    airspeed_mps: float | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "p_ned_m", _vec("OwnState.p_ned_m", self.p_ned_m))
@@ -92,6 +95,21 @@ class OwnState:
             object.__setattr__(self, name, _finite(f"OwnState.{name}", getattr(self, name)))
         if self.v_ned_mps is not None:
             object.__setattr__(self, "v_ned_mps", _vec("OwnState.v_ned_mps", self.v_ned_mps))
+        if self.airspeed_mps is not None:
+            object.__setattr__(
+                self, "airspeed_mps", _finite("OwnState.airspeed_mps", self.airspeed_mps)
+            )
+
+    def wind_ne_mps(self) -> tuple[float, float] | None:
+        """Horizontal wind estimate (m/s, north, east): v_ned - airspeed (cos psi, sin psi), the
+        air velocity taken along the heading (no sideslip); None without v_ned_mps and
+        airspeed_mps."""
+        if self.v_ned_mps is None or self.airspeed_mps is None:
+            return None
+        return (
+            self.v_ned_mps[0] - self.airspeed_mps * math.cos(self.psi_rad),
+            self.v_ned_mps[1] - self.airspeed_mps * math.sin(self.psi_rad),
+        )
 
     def drift_ne_mps(self) -> tuple[float, float]:
         """Horizontal ground velocity not produced by u along the heading (m/s, north, east)."""
@@ -273,6 +291,8 @@ class ControllerParams:
         error (heading.stiffened_bearing); 0 = eq. 17/19-24 alone.
     place_sigma: width of heading.place_proximity (rad of bearing error, and fraction of l_d of
         distance error): the turn terms and bearing_gain act near the formation place only.
+    wind_tau_s: time constant (s) of the low-pass on the wind estimate (OwnState.wind_ne_mps);
+        the mean wind matters for the turn offset, gusts are left to the feedback.
     """
 
     dt_s: float = 0.1
@@ -309,6 +329,7 @@ class ControllerParams:
     leader_rate_tau_s: float = 5.0
     bearing_gain: float = 1.0
     place_sigma: float = 0.35
+    wind_tau_s: float = 10.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -431,6 +452,7 @@ class FormationController:
     airship_id: int | None = None
     _state: ControllerState | None = field(default=None, init=False, repr=False)
     _r_j_radps: float | None = field(default=None, init=False, repr=False)
+    _wind_ne_mps: tuple[float, float] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.row.validate(self.airship_id if self.airship_id is not None else -1)
@@ -458,6 +480,7 @@ class FormationController:
         """Forget the dynamical state; the next step starts from the measured state."""
         self._state = None
         self._r_j_radps = None
+        self._wind_ne_mps = None
 
     def step(
         self,
@@ -501,6 +524,13 @@ class FormationController:
                 self._r_j_radps += a * (r_meas - self._r_j_radps)
         else:
             self._r_j_radps = None
+        w_now = own.wind_ne_mps()
+        if w_now is None or self._wind_ne_mps is None:
+            self._wind_ne_mps = w_now
+        else:
+            a = -math.expm1(-dt_s / p.wind_tau_s)
+            w = self._wind_ne_mps
+            self._wind_ne_mps = (w[0] + a * (w_now[0] - w[0]), w[1] + a * (w_now[1] - w[1]))
 
         repellers = self._repellers(own, leader_or_target, obstacles)
         d_obs = min((r.d_m for r in repellers), default=math.inf)
@@ -617,7 +647,12 @@ class FormationController:
             delta = 0.0
             if row.kind != "line":
                 delta = hd.place_heading_offset(
-                    leader.psi_rad, leader.v_ned_mps, r_j, row.l_d_m, row.dgamma_d_rad
+                    leader.psi_rad,
+                    leader.v_ned_mps,
+                    r_j,
+                    row.l_d_m,
+                    row.dgamma_d_rad,
+                    self._wind_ne_mps or (0.0, 0.0),
                 )
                 gamma_a = hd.stiffened_bearing(
                     gamma_a, leader.psi_rad, row.dgamma_d_rad, near * p.bearing_gain

@@ -188,29 +188,32 @@ def place_heading_offset(
     r_j_radps: float,
     l_d_m: float,
     dgamma_d: float,
+    wind_ne_mps: tuple[float, float] = (0.0, 0.0),
 ) -> float:
-    """Heading offset delta (rad) from the leader's heading psi_j along which the follower's
-    formation place moves; not in the paper. The place p_j + d, d = -l_d (cos(psi_j - dgamma_d),
+    """Heading offset delta (rad) from the leader's heading psi_j that moves the follower with its
+    formation place; not in the paper. The place p_j + d, d = -l_d (cos(psi_j - dgamma_d),
     sin(psi_j - dgamma_d)), of a formation turning with its leader (yaw rate r_j, clockwise
-    positive) moves at V = v_j + r_j x d, r_j x d = r_j (-d_e, d_n), so
+    positive) moves over ground at V = v_j + r_j x d, r_j x d = r_j (-d_e, d_n). An airship
+    flies its air velocity along its heading, so with the wind W the follower must head along
+    V - W while the leader heads along v_j - W:
 
-        delta = wrap( atan2(V_e, V_n) - psi_j ) - (leader's own drift angle),   |delta| <= pi/4,
+        delta = wrap( atan2(V - W) - atan2(v_j - W) ),   |delta| <= pi/4.
 
-    the leader's drift angle wrap(atan2(v_j,e, v_j,n) - psi_j) being taken out so that straight
-    flight in a crosswind (both airships drift alike) gives 0. A column behind a leader turning
-    right: -atan(r_j l_d / v_j), the place swings to the leader's left; a line: 0, its place only
-    moves faster or slower (speed.turn_speed_feedforward). Added to the column and oblique
-    attractors it removes the pursuit lag r_j l_d / (2 v_j) of eq. 17 in turns. Faded out below
-    |v_j| = 0.5 m/s, where the leader's course means nothing."""
+    Straight flight: 0, in any wind. A column behind a leader turning right in calm air:
+    -atan(r_j l_d / v_j), the place swings to the leader's left; a line: 0, its place only moves
+    faster or slower (speed.turn_speed_feedforward). Added to the column and oblique attractors it
+    removes the pursuit lag r_j l_d / (2 v_j) of eq. 17 in turns, and with W the bias of turning
+    in wind (heading delta off its leader, the follower drifts differently). W = 0 when no wind
+    estimate is known. Faded out below |v_j - W| = 0.5 m/s, where that course means nothing."""
     dn = -l_d_m * math.cos(psi_j - dgamma_d)
     de = -l_d_m * math.sin(psi_j - dgamma_d)
-    vn = v_j_ned_mps[0] - r_j_radps * de
-    ve = v_j_ned_mps[1] + r_j_radps * dn
-    v_j = math.hypot(v_j_ned_mps[0], v_j_ned_mps[1])
-    if v_j <= 0.0:
+    an = v_j_ned_mps[0] - wind_ne_mps[0]
+    ae = v_j_ned_mps[1] - wind_ne_mps[1]
+    v_air = math.hypot(an, ae)
+    if v_air <= 0.0:
         return 0.0
-    delta = wrap(math.atan2(ve, vn) - math.atan2(v_j_ned_mps[1], v_j_ned_mps[0]))
-    delta *= min(1.0, v_j / 0.5)
+    delta = wrap(math.atan2(ae + r_j_radps * dn, an - r_j_radps * de) - math.atan2(ae, an))
+    delta *= min(1.0, v_air / 0.5)
     return max(-math.pi / 4.0, min(math.pi / 4.0, delta))
 
 

@@ -79,10 +79,10 @@ class Flight:
         return float(np.abs(self.dist_err[w]).max()), float(np.abs(self.bear_err_deg[w]).max())
 
 
-def _own(a: Airship) -> OwnState:
+def _own(a: Airship, airspeed: bool) -> OwnState:
     s = a.state
     return OwnState(tuple(s.p_ned_m), float(s.rpy_rad[2]), float(s.v_body_mps[0]), s.h_up_m,
-                    tuple(s.v_ned_mps))
+                    tuple(s.v_ned_mps), s.airspeed_mps if airspeed else None)
 
 
 def _ref(r) -> HeadingSpeedAltitude:
@@ -91,9 +91,14 @@ def _ref(r) -> HeadingSpeedAltitude:
 
 
 def fly(
-    dgamma_deg: float, wind_cfg: WindConfig = WIND, params: ControllerParams | None = None
+    dgamma_deg: float,
+    wind_cfg: WindConfig = WIND,
+    params: ControllerParams | None = None,
+    airspeed: bool = True,
 ) -> Flight:
-    """Lead + one follower at dgamma_deg, l_d = 30 m, on the full physics in wind and turbulence."""
+    """Lead + one follower at dgamma_deg, l_d = 30 m, on the full physics in wind and turbulence.
+    airspeed: the OwnStates carry airspeed_mps (a wind estimate; autopilot/module.py does not pass
+    it yet)."""
     model = load_airship_model(MODEL)
     matrix = FormationMatrix.from_rows([
         {"id": 1, "leader": 0, "l_d_m": 5.0, "dgamma_d_deg": 0.0, "dh_m": 40.0},
@@ -113,7 +118,7 @@ def fly(
     dist_err, bear_err, right = np.empty(n), np.empty(n), np.empty(n)
     for k in range(n):
         tk = t[k]
-        o_lead, o_fol = _own(lead), _own(fol)
+        o_lead, o_fol = _own(lead, airspeed), _own(fol, airspeed)
         chi = min(TURN, max(0.0, OMEGA_TURN * (tk - T_TURN)))
         p = o_lead.p_ned_m
         target = Target((p[0] + 1000.0 * math.cos(chi), p[1] + 1000.0 * math.sin(chi), -40.0),
@@ -173,3 +178,16 @@ def test_follower_flies_on_the_side_its_dgamma_says(flight: tuple[str, Flight]) 
     assert np.all(np.abs(right - expected) <= 0.1 * L_D), (
         f"{name}: offset to the leader's right {right.min():.1f}..{right.max():.1f} m, "
         f"expected {expected:.1f} m")
+
+
+@pytest.mark.slow
+def test_without_a_wind_estimate_the_column_still_holds_its_place_in_the_turn() -> None:
+    """What autopilot/module.py passes today (no airspeed_mps): the turn in wind is biased by the
+    follower's different drift, but stays within bounds at 0.01 rad/s."""
+    f = fly(CASES["column"], airspeed=False)
+    t0, t1, t_settle_max = SEGMENTS["turning"]
+    d, b = f.worst(t1 - HOLD_S, t1)
+    print(f"\ncolumn without airspeed, turning: settling {f.settling_time(t0, t1):.1f} s, "
+          f"last {HOLD_S:.0f} s: {100 * d:.2f} %, {b:.2f} deg")
+    assert f.settling_time(t0, t1) <= t_settle_max
+    assert d <= DIST_TOL and b <= BEAR_TOL_DEG

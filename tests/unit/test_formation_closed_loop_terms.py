@@ -111,3 +111,22 @@ def test_place_proximity_is_one_at_the_place_and_fades_with_bearing_and_distance
         math.exp(-0.5)
     )
     assert place_proximity(at_place + math.pi, l_d, psi_j, l_d, g, sigma) < 1e-10
+
+
+@pytest.mark.parametrize("dgamma_deg", [0.0, 45.0, -45.0])
+def test_in_wind_the_offset_heading_moves_the_follower_with_its_turning_place(
+    dgamma_deg: float,
+) -> None:
+    """Leader turning at r in a 2 m/s wind, heading along its air velocity: a follower heading
+    psi_j + delta, at the air speed that the place needs, moves over ground exactly with it."""
+    r, l_d, g = 0.01, 30.0, math.radians(dgamma_deg)
+    wind = (-1.0, -math.sqrt(3.0))  # 2 m/s from 060 deg
+    psi_j = 1.2
+    v_j = (3.5 * math.cos(psi_j) + wind[0], 3.5 * math.sin(psi_j) + wind[1], 0.0)
+    d = (-l_d * math.cos(psi_j - g), -l_d * math.sin(psi_j - g))
+    v_place = (v_j[0] - r * d[1], v_j[1] + r * d[0])
+    delta = place_heading_offset(psi_j, v_j, r, l_d, g, wind)
+    air = math.hypot(v_place[0] - wind[0], v_place[1] - wind[1])
+    v_follower = (air * math.cos(psi_j + delta) + wind[0], air * math.sin(psi_j + delta) + wind[1])
+    assert v_follower == pytest.approx(v_place, abs=1e-9)
+    assert delta != pytest.approx(place_heading_offset(psi_j, v_j, r, l_d, g), abs=1e-3)
