@@ -1,0 +1,62 @@
+"""The swarm benchmarks' pure parts: generated N-airship scenarios are valid and safe to start,
+/proc sampling reads this process, and the latency matcher pairs a leader's tick-k message with
+the follower's tick-(k+1) setpoint."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+
+import bench_formation_latency as lat  # noqa: E402
+import swarm_bench_util as util  # noqa: E402
+
+
+@pytest.mark.parametrize("layout", ["chain", "tree"])
+@pytest.mark.parametrize("n", [1, 5, 20])
+def test_generated_scenario_loads_and_starts_apart(tmp_path: Path, layout: str, n: int) -> None:
+    sc = util.load(util.swarm_scenario(n, layout, tmp_path))
+    assert len(sc.airships) == n
+    starts = [a.start.p_ned_m for a in sc.airships]
+    closest = min((math.dist(p, q) for p, q in itertools.combinations(starts, 2)), default=math.inf)
+    assert closest >= sc.success.min_separation_m
+    leaders = {r.id: r.leader for r in sc.formations[0].rows}
+    assert leaders[1] == 0
+    for i in range(2, n + 1):
+        assert leaders[i] == (i - 1 if layout == "chain" else i // 2)
+
+
+def test_read_proc_sees_this_process_burn_cpu() -> None:
+    before = util.read_proc(os.getpid())
+    sum(i * i for i in range(1_000_000))
+    after = util.read_proc(os.getpid())
+    assert before is not None and after is not None
+    assert after.cpu_s > before.cpu_s
+    assert 1.0 < after.rss_mib < 10_000.0
+    assert after.pss_mib <= after.rss_mib
+    assert util.read_proc(2**22 + 12345) is None
+
+
+def test_latency_pairs_leader_tick_k_with_follower_tick_k_plus_1() -> None:
+    ms = 1_000_000
+    port_of = {1: 100, 2: 200}
+    # Tick k = 5 at 0 ms: the leader publishes at 1 ms, then sends its own setpoint (tick 5) at
+    # 2 ms; the follower's tick-5 setpoint at 3 ms is AFTER the leader's message but does not use
+    # it. Tick 6 at 100 ms: the follower's setpoint at 104 ms is the one that does.
+    leader = [(1 * ms, 1, 400)]
+    setpoints = [
+        (2 * ms, 100, 500),
+        (3 * ms, 200, 500),
+        (102 * ms, 100, 600),
+        (104 * ms, 200, 600),
+    ]
+    samples, info = lat.latencies(leader, setpoints, [(1, 2)], port_of, 100)
+    assert samples == [pytest.approx(103.0)]
+    assert info["unmatched"] == 0
+    assert lat.pct([1.0, 2.0, 3.0, 4.0, 100.0], 50) == 3.0
