@@ -28,7 +28,7 @@ from ground_station.mavlink_client import GcsError, MissionItemInt, VehicleClien
 
 log = logging.getLogger(__name__)
 
-AFTER_COMPLETE_S = 30.0   # sim s flown after MISSION_STATE_COMPLETE before the report
+AFTER_COMPLETE_S = 60.0   # sim s flown after MISSION_STATE_COMPLETE: the lead creeps to its stop point (tau ~ 40 s)
 
 
 @dataclass
