@@ -14,8 +14,8 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 
-import bench_formation_latency as lat  # noqa: E402
-import swarm_bench_util as util  # noqa: E402
+import bench_formation_latency as lat
+import swarm_bench_util as util
 
 
 @pytest.mark.parametrize("layout", ["chain", "tree"])
