@@ -256,20 +256,19 @@ def test_missions_round_trip_start_shows_progress_and_rtl_reaches_every_airship(
     p = gcs(ep, "start")
     assert p.returncode == 0, p.stderr
     assert "airship 2: OFFBOARD" in p.stdout and "airship 1: MISSION, mission started" in p.stdout
-    f.run_until(f.t_s + 10.0)
-    f.swarm.run_free()
-    p = gcs(ep, "status")
+    p = gcs(ep, "status")  # the clock runs free: this look comes well before the first waypoint
     assert p.returncode == 0, p.stderr
-    first = re.search(r"item (\d+)/8 ACTIVE, (\d+) of 8 done", p.stdout)
-    assert first, p.stdout
+    progress = r"item (\d+)/8 (?:ACTIVE|COMPLETE), (\d+) of 8 done"
+    first = re.search(progress, p.stdout)
+    assert first and "ACTIVE" in first.group(0), p.stdout
     assert "━" in p.stdout  # the progress bar
     later = None
-    step = 130.0  # the first waypoint is 250 m on, at 2.5 m/s
-    for _ in range(5):
+    step = 130.0  # the first waypoint is 250 m on, at 2.5 m/s from rest
+    for _ in range(6):
         f.run_until(f.t_s + step)
         f.swarm.run_free()
         p = gcs(ep, "status")
-        later = re.search(r"item (\d+)/8 ACTIVE, (\d+) of 8 done", p.stdout)
+        later = re.search(progress, p.stdout)
         assert later, p.stdout
         if int(later.group(2)) > int(first.group(2)):
             break
