@@ -479,7 +479,12 @@ def cmd_start(a: argparse.Namespace) -> int:
         if errors:
             raise GcsError(f"not started: {len(errors)} airship(s) did not arm")
         followers = {i: c for i, c in clients.items() if i != lead}
-        errors = _each(followers, lambda c: c.set_mode("OFFBOARD"), lambda i: "OFFBOARD")
+        # A module that just took its formation set may not stream setpoints yet: keep asking.
+        errors = _each(
+            followers,
+            lambda c: c.set_mode("OFFBOARD", wait_for_setpoints_s=a.timeout),
+            lambda i: "OFFBOARD",
+        )
         if errors:
             raise GcsError(f"not started: {len(errors)} follower(s) refused OFFBOARD")
         lc = clients[lead]
