@@ -34,7 +34,7 @@ COMPANION_STREAMS_US = {
     mav.MAVLINK_MSG_ID_GPS_RAW_INT: -1,
     mav.MAVLINK_MSG_ID_SYS_STATUS: -1,
     mav.MAVLINK_MSG_ID_BATTERY_STATUS: -1,
-    mav.MAVLINK_MSG_ID_VFR_HUD: -1,
+    mav.MAVLINK_MSG_ID_VFR_HUD: 100_000,      # airspeed: the controller's wind estimate
     mav.MAVLINK_MSG_ID_SYSTEM_TIME: -1,
     mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: -1,
 }
@@ -145,6 +145,7 @@ class VehicleLink:
                                                dialect="common", autoreconnect=True)
         self.conn.mav.robust_parsing = True
         self.own = KinematicsDecoder()
+        self.airspeed_mps: Optional[float] = None
         self.origin: Optional[Origin] = None
         self.home: Optional[Origin] = None
         self.heartbeat = None
@@ -178,6 +179,8 @@ class VehicleLink:
         if t in POSITION_MESSAGES:
             self.own.feed(msg)
             self.latest_frames[t] = bytes(msg.get_msgbuf())
+        elif t == "VFR_HUD":
+            self.airspeed_mps = float(msg.airspeed)
         elif t == "HEARTBEAT" and msg.get_srcComponent() == FC_COMPONENT_ID:
             self.heartbeat = msg
         elif t == "GPS_GLOBAL_ORIGIN":
