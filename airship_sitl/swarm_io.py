@@ -4,11 +4,11 @@ simulated obstacle sensor, the other airships' positions from their MAVLink fram
 
 from __future__ import annotations
 
+import struct
 import threading
 from pathlib import Path
 
 import numpy as np
-from pymavlink.dialects.v20 import common as mav
 
 from airship_common.bus import SwarmBus
 from airship_common.config import load_yaml_model
@@ -22,6 +22,36 @@ def load_environment(path: str | Path, airship_id: int, tau_max: np.ndarray):
     return build_environment(cfg, airship_id, tau_max)
 
 
+_GPI_ID = 33
+_GPI = struct.Struct("<IiiiihhhH")   # GLOBAL_POSITION_INT payload, MAVLink 2 field order
+
+
+def newest_global_position(frames: bytes) -> tuple[int, float, float, float] | None:
+    """(time_boot_ms, lat_deg, lon_deg, alt_m) of the last GLOBAL_POSITION_INT in a run of
+    MAVLink 2 frames, read straight from the frame layout. The frames come from a formation
+    module that already CRC-checked them on its vehicle link, and this runs for every other
+    airship's every sample in every SITL process: a full pymavlink parse here made the swarm's
+    cost grow with N^2 (benchmarks/README.md)."""
+    out = None
+    i, n = 0, len(frames)
+    while i + 12 <= n:
+        if frames[i] != 0xFD:
+            i += 1
+            continue
+        length = frames[i + 1]
+        signed = frames[i + 2] & 0x01
+        msgid = frames[i + 7] | (frames[i + 8] << 8) | (frames[i + 9] << 16)
+        end = i + 10 + length + 2 + (13 if signed else 0)
+        if end > n:
+            break
+        if msgid == _GPI_ID:
+            payload = frames[i + 10:i + 10 + length].ljust(_GPI.size, b"\0")
+            t, lat, lon, alt = _GPI.unpack_from(payload)[:4]
+            out = (t, lat * 1e-7, lon * 1e-7, alt * 1e-3)
+        i = end
+    return out
+
+
 class OtherAirships:
     """Latest local-NED position of every other airship, from the swarm's position frames."""
 
@@ -29,26 +59,28 @@ class OtherAirships:
         self.own_id = own_id
         self.frame = frame
         self._lock = threading.Lock()
-        self._raw: dict[int, tuple[float, float, float]] = {}
-        self._parsers: dict[int, mav.MAVLink] = {}
+        self._raw: dict[int, tuple[int, float, float, float]] = {}
+        self._ned: dict[int, tuple[int, tuple[float, float, float]]] = {}
         self._sub = bus.subscribe_all_mavlink(self._on_frames)
 
     def _on_frames(self, sysid: int, frames: bytes) -> None:
         if sysid == self.own_id:
             return
-        parser = self._parsers.get(sysid)
-        if parser is None:
-            parser = self._parsers[sysid] = mav.MAVLink(None)
-            parser.robust_parsing = True
-        for msg in parser.parse_buffer(frames) or []:
-            if msg.get_type() == "GLOBAL_POSITION_INT":
-                with self._lock:
-                    self._raw[sysid] = (msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
+        g = newest_global_position(frames)
+        if g is not None:
+            with self._lock:
+                self._raw[sysid] = g
 
     def positions_ned(self) -> dict[int, tuple[float, float, float]]:
         with self._lock:
             raw = dict(self._raw)
-        return {k: self.frame.to_ned(*v) for k, v in raw.items()}
+        out = {}
+        for k, (t, lat, lon, alt) in raw.items():
+            cached = self._ned.get(k)
+            if cached is None or cached[0] != t:
+                cached = self._ned[k] = (t, self.frame.to_ned(lat, lon, alt))
+            out[k] = cached[1]
+        return out
 
     def close(self) -> None:
         self._sub.close()

@@ -28,6 +28,7 @@ from ground_station.mavlink_client import GcsError, MissionItemInt, VehicleClien
 
 log = logging.getLogger(__name__)
 
+START_AT_S = 5.0          # sim s: the formation modules have the set and stream setpoints
 AFTER_COMPLETE_S = 60.0   # sim s flown after MISSION_STATE_COMPLETE: the lead creeps to its stop point (tau ~ 40 s)
 
 
@@ -62,6 +63,10 @@ def fly(swarm: Swarm, progress=None) -> RunResult:
         for a in sc.airships:
             url = f"udpin:127.0.0.1:{default_ports(a.id, o.port_offset).api_remote}"
             clients[a.id] = VehicleClient(url, a.id)
+        # Every ground-station step happens at one sim time, with the clock held (the vehicles
+        # keep answering): however long the steps take in wall time, the flight starts at
+        # START_AT_S and the same seed gives the same flight.
+        swarm.run_until(max(swarm.sim_time(), START_AT_S))
         lead = clients[sc.lead_id]
         lead.upload_mission(mission_items_of(sc))
         for i, c in clients.items():
@@ -71,6 +76,7 @@ def fly(swarm: Swarm, progress=None) -> RunResult:
                 c.set_mode("OFFBOARD", wait_for_setpoints_s=20.0)
         lead.set_mode("MISSION")
         lead.start_mission()
+        swarm.run_free()
         t_max = sc.success.max_sim_duration_s
         n_items = len(sc.mission_plan().items)
         completed = False

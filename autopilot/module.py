@@ -169,6 +169,10 @@ class FormationModule:
             self.transport.publish_status(self.status_dict(t_s))
         if own_k is None or self.controller is None or dt is None or dt <= 0.0:
             return
+        if not v.armed:
+            # The dynamics start when the vehicle is armed, from its measured state: what the
+            # module integrated before (it may have joined at any tick) must not shape the flight.
+            self.controller.reset()
         own = OwnState(own_k.p_ned_m, own_k.psi_rad, own_k.u_mps, own_k.h_up_m, own_k.v_ned_mps,
                        v.airspeed_mps)
         obstacles = self._sensed_obstacles(own_k)

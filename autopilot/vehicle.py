@@ -239,7 +239,9 @@ class VehicleLink:
             self._asked_origin_at = now
             self.conn.mav.command_long_send(self.sysid, FC_COMPONENT_ID, mav.MAV_CMD_REQUEST_MESSAGE, 0,
                                             mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, 0, 0, 0, 0, 0, 0)
-        if self._streams_pending and self.heartbeat is not None and now - self._streams_asked_at > 1.0:
+        # Asked as soon as the first position arrives (a sim-time stream), not on the wall-clock
+        # heartbeat: when the rates change must not depend on the machine's speed.
+        if self._streams_pending and self.own.gpi is not None and now - self._streams_asked_at > 1.0:
             self._streams_asked_at = now
             for msgid, interval in list(self._streams_pending.items()):
                 self.conn.mav.command_long_send(self.sysid, FC_COMPONENT_ID, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
