@@ -24,7 +24,8 @@ from airship_swarm.launcher import Swarm, SwarmOptions
 from airship_swarm.scenario import Scenario
 from autopilot.formation_set import FormationSet
 from ground_station.formations import new_upload_id, upload_formation_set
-from ground_station.mavlink_client import GcsError, MissionItemInt, VehicleClient
+from ground_station.mavlink_client import GcsError, VehicleClient
+from ground_station.mission_files import MissionItem
 
 log = logging.getLogger(__name__)
 
@@ -45,9 +46,8 @@ def formation_set_of(scenario: Scenario) -> FormationSet:
                               scenario.initial_formation_index)
 
 
-def mission_items_of(scenario: Scenario) -> list[MissionItemInt]:
-    return [MissionItemInt(it.frame, it.command, it.autocontinue, it.param1, it.param2, it.param3, it.param4,
-                           it.x, it.y, it.z) for it in scenario.mission_plan().items]
+def mission_items_of(scenario: Scenario) -> list[MissionItem]:
+    return list(scenario.mission_plan().items)
 
 
 def fly(swarm: Swarm, progress=None) -> RunResult:

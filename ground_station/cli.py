@@ -395,25 +395,11 @@ def _upload(c, items: list, path: str, timeout_s: float) -> None:
     item is in the file (.plan: its items index; WPL: its line)."""
     import re
 
-    from ground_station.mavlink_client import GcsError, MissionItemInt
+    from ground_station.mavlink_client import GcsError
 
     try:
         c.upload_mission(
-            [
-                MissionItemInt(
-                    it.frame,
-                    it.command,
-                    it.autocontinue,
-                    it.param1,
-                    it.param2,
-                    it.param3,
-                    it.param4,
-                    it.x,
-                    it.y,
-                    it.z,
-                )
-                for it in items
-            ],
+            list(items),
             timeout_s=timeout_s,
         )
     except GcsError as exc:

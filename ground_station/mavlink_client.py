@@ -9,13 +9,15 @@ ArduPilot Blimp numbers for an ArduPilot one (read from HEARTBEAT.autopilot).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-from typing import Callable, Iterable, Optional
+from typing import TYPE_CHECKING, Callable, Iterable, Optional, Sequence
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 from airship_common.mavlink_ids import FC_COMPONENT_ID, GCS_SYSTEM_ID
+
+if TYPE_CHECKING:
+    from ground_station.mission_files import MissionItem
 
 PX4_MODES = {"MANUAL": (1, 0), "TAKEOFF": (4, 2), "HOLD": (4, 3), "MISSION": (4, 4), "RTL": (4, 5),
              "LAND": (4, 6), "OFFBOARD": (6, 0)}
@@ -42,22 +44,6 @@ def mode_name_of(custom_mode: int, autopilot: int) -> Optional[str]:
 
 class GcsError(RuntimeError):
     """A vehicle refused or did not answer; the message says which vehicle and what."""
-
-
-@dataclass(frozen=True)
-class MissionItemInt:
-    """What one MISSION_ITEM_INT carries (see ground_station.mission_files.MissionItem)."""
-
-    frame: int
-    command: int
-    autocontinue: bool
-    param1: float
-    param2: float
-    param3: float
-    param4: float
-    x: int
-    y: int
-    z: float
 
 
 _ANY = ("*",)     # wait(): any message type (the condition decides)
@@ -194,7 +180,7 @@ class VehicleClient:
 
     # -- mission protocol ---------------------------------------------------------------------
 
-    def upload_mission(self, items: list[MissionItemInt], timeout_s: float = 10.0) -> None:
+    def upload_mission(self, items: Sequence[MissionItem], timeout_s: float = 10.0) -> None:
         """Upload with MISSION_COUNT / MISSION_REQUEST_INT / MISSION_ACK; GcsError naming the
         vehicle's MAV_MISSION_RESULT if it refuses."""
         n = len(items)
