@@ -14,18 +14,13 @@ from rich.live import Live
 from rich.table import Table
 
 from airship_swarm.launcher import Swarm
-
-PX4_NAMES = {(1, 0): "MANUAL", (4, 2): "TAKEOFF", (4, 3): "HOLD", (4, 4): "MISSION", (4, 5): "RTL",
-             (4, 6): "LAND", (6, 0): "OFFBOARD"}
-BLIMP_NAMES = {0: "LAND", 1: "MANUAL", 3: "LOITER", 4: "RTL", 5: "AUTO", 30: "OFFBOARD"}
-
+from ground_station.mavlink_client import mode_name_of
 
 def mode_name(custom_mode, autopilot) -> str:
+    """Mode name as the ground station names it (ground_station.mavlink_client.mode_name_of)."""
     if custom_mode is None:
         return "?"
-    if autopilot == 12:  # MAV_AUTOPILOT_PX4
-        return PX4_NAMES.get(((custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF), str(custom_mode))
-    return BLIMP_NAMES.get(custom_mode, str(custom_mode))
+    return mode_name_of(int(custom_mode), int(autopilot or 0)) or str(custom_mode)
 
 
 class StatusBoard:
