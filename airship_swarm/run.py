@@ -50,15 +50,28 @@ def mission_items_of(scenario: Scenario) -> list[MissionItem]:
     return list(scenario.mission_plan().items)
 
 
-def fly(swarm: Swarm, progress=None) -> RunResult:
-    """Steps 2-3 on a started swarm."""
+def arm_and_start(clients: dict[int, VehicleClient], lead_id: int) -> None:
+    """Arm every airship, followers to OFFBOARD (once their modules stream setpoints), the lead
+    to MISSION and start it."""
+    for c in clients.values():
+        c.arm(True)
+    for i, c in clients.items():
+        if i != lead_id:
+            c.set_mode("OFFBOARD", wait_for_setpoints_s=20.0)
+    clients[lead_id].set_mode("MISSION")
+    clients[lead_id].start_mission()
+
+
+def start_flight(swarm: Swarm) -> dict[int, VehicleClient]:
+    """Step 2 on a started swarm: formation set over Zenoh (every airship acknowledges), then,
+    with the clock held at START_AT_S, the lead's mission over MAVLink and arm_and_start. Returns
+    the open ground-station clients, one per airship (the caller closes them)."""
     sc, o = swarm.scenario, swarm.opts
-    wall0 = time.monotonic()
     assert swarm.bus is not None
     res = upload_formation_set(swarm.bus, formation_set_of(sc), sc.airship_ids, timeout_s=30.0)
     if not res.ok:
         raise GcsError(f"formation set not accepted: rejected {res.rejected}, no answer from {list(res.missing)}")
-    clients = {}
+    clients: dict[int, VehicleClient] = {}
     try:
         for a in sc.airships:
             url = f"udpin:127.0.0.1:{default_ports(a.id, o.port_offset).api_remote}"
@@ -67,16 +80,23 @@ def fly(swarm: Swarm, progress=None) -> RunResult:
         # keep answering): however long the steps take in wall time, the flight starts at
         # START_AT_S and the same seed gives the same flight.
         swarm.run_until(max(swarm.sim_time(), START_AT_S))
-        lead = clients[sc.lead_id]
-        lead.upload_mission(mission_items_of(sc))
-        for i, c in clients.items():
-            c.arm(True)
-        for i, c in clients.items():
-            if i != sc.lead_id:
-                c.set_mode("OFFBOARD", wait_for_setpoints_s=20.0)
-        lead.set_mode("MISSION")
-        lead.start_mission()
+        clients[sc.lead_id].upload_mission(mission_items_of(sc))
+        arm_and_start(clients, sc.lead_id)
         swarm.run_free()
+    except BaseException:
+        for c in clients.values():
+            c.close()
+        raise
+    return clients
+
+
+def fly(swarm: Swarm, progress=None) -> RunResult:
+    """Steps 2-3 on a started swarm."""
+    sc = swarm.scenario
+    wall0 = time.monotonic()
+    clients = start_flight(swarm)
+    lead = clients[sc.lead_id]
+    try:
         t_max = sc.success.max_sim_duration_s
         n_items = len(sc.mission_plan().items)
         completed = False

@@ -15,7 +15,6 @@ by this package; it stops every process at the end of the test.
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +25,8 @@ import numpy as np
 from airship_common.tlog import FlightLog, read_flight_log
 from airship_sitl.links.ports import default_ports
 from airship_swarm.launcher import Swarm, SwarmOptions
-from airship_swarm.run import formation_set_of, mission_items_of
+from airship_swarm.report.analysis import formation_errors as report_formation_errors
+from airship_swarm.run import arm_and_start, formation_set_of, mission_items_of
 from airship_swarm.scenario import Scenario, load_scenario
 from autopilot.formation import FormationRow
 from autopilot.formation_set import FormationSet
@@ -52,22 +52,10 @@ class FormationErrors:
 
 
 def formation_errors(follower: FlightLog, leader: FlightLog, row: FormationRow) -> FormationErrors:
-    """distance error = horizontal distance - l_d; bearing error = wrap((psi_L - gamma) - dgamma_d)
-    with gamma the bearing from follower to leader (docs/report.md); altitude error =
-    h_F - (h_L + dh)."""
-    tf = follower.track.t_s
-    pl = leader.track.p_ned_at(tf)
-    psl = leader.track.psi_at(tf)
-    pf = follower.track.p_ned_m
-    dn, de = pl[:, 0] - pf[:, 0], pl[:, 1] - pf[:, 1]
-    l = np.hypot(dn, de)
-    gamma = np.arctan2(de, dn)
-    b = (psl - gamma) - row.dgamma_d_rad
-    b = (b + math.pi) % (2 * math.pi) - math.pi
-    dh = (-pf[:, 2]) - ((-pl[:, 2]) + row.dh_m)
-    ok = ~np.isnan(l)
-    return FormationErrors(tf[ok], (l - row.l_d_m)[ok], (100.0 * (l - row.l_d_m) / row.l_d_m)[ok],
-                           np.degrees(b[ok]), dh[ok])
+    """The run report's error definitions (airship_swarm.report.analysis.formation_errors,
+    docs/report.md), over the whole tracks; bearing in degrees, distance also in % of l_d."""
+    t, _, e_l, e_b, e_h = report_formation_errors(follower.track, leader.track, row)
+    return FormationErrors(t, e_l, 100.0 * e_l / row.l_d_m, np.degrees(e_b), e_h)
 
 
 class Flight:
@@ -122,15 +110,7 @@ class Flight:
 
     def start(self) -> None:
         """Arm every airship, followers to OFFBOARD, the lead to MISSION and start it."""
-        sc = self.scenario
-        for a in sc.airships:
-            self.client(a.id).arm(True)
-        for a in sc.airships:
-            if a.id != sc.lead_id:
-                self.client(a.id).set_mode("OFFBOARD", wait_for_setpoints_s=20.0)
-        lead = self.client(sc.lead_id)
-        lead.set_mode("MISSION")
-        lead.start_mission()
+        arm_and_start({a.id: self.client(a.id) for a in self.scenario.airships}, self.scenario.lead_id)
 
     # -- time ---------------------------------------------------------------------------------
 

@@ -247,34 +247,11 @@ def load(path: Path):
 
 
 def start_flight(swarm) -> list:
-    """On a started swarm: upload the formation set over Zenoh, the lead's mission over MAVLink,
-    arm all, followers OFFBOARD, lead MISSION (as airship_swarm.run.fly does), and return the
-    open VehicleClients (the caller closes them)."""
-    from airship_sitl.links.ports import default_ports
-    from airship_swarm.run import formation_set_of, mission_items_of
-    from ground_station.formations import upload_formation_set
-    from ground_station.mavlink_client import GcsError, VehicleClient
+    """On a started swarm: airship_swarm.run.start_flight (formation set, mission, arm, modes);
+    returns the open VehicleClients (the caller closes them)."""
+    from airship_swarm.run import start_flight as run_start_flight
 
-    sc, o = swarm.scenario, swarm.opts
-    res = upload_formation_set(swarm.bus, formation_set_of(sc), sc.airship_ids, timeout_s=60.0)
-    if not res.ok:
-        raise GcsError(
-            f"formation set not accepted: rejected {res.rejected}, missing {list(res.missing)}"
-        )
-    clients = {}
-    for a in sc.airships:
-        url = f"udpin:127.0.0.1:{default_ports(a.id, o.port_offset).api_remote}"
-        clients[a.id] = VehicleClient(url, a.id)
-    lead = clients[sc.lead_id]
-    lead.upload_mission(mission_items_of(sc))
-    for c in clients.values():
-        c.arm(True)
-    for i, c in clients.items():
-        if i != sc.lead_id:
-            c.set_mode("OFFBOARD")
-    lead.set_mode("MISSION")
-    lead.start_mission()
-    return list(clients.values())
+    return list(run_start_flight(swarm).values())
 
 
 def wait_sim(swarm, t_s: float, wall_timeout_s: float) -> None:

@@ -38,6 +38,7 @@ from airship_common.tlog import (
     TrackSeries,
 )
 from airship_swarm.scenario import ObstacleSpec, Scenario
+from autopilot.formation import FormationRow
 
 _NAV_WAYPOINT = _mav.MAV_CMD_NAV_WAYPOINT
 _FORMATION_TEXT = re.compile(r"formation switch\s+(-?\d+)", re.IGNORECASE)
@@ -443,6 +444,28 @@ def _segment_bounds(
 # ------------------------------------------------------------------------------------------------
 
 
+def formation_errors(fol: TrackSeries, led: TrackSeries, row: FormationRow, t0: float = -np.inf,
+                     t1: float = np.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(t, p_f, e_l, e_b, e_h) of a follower track against its leader's over t0 <= t < t1 (sim s),
+    at the follower's samples where the leader's track covers them: its position p_f (m, NED),
+    distance error e_l = l - l_d (m), bearing error e_b = wrap((psi_L - gamma) - dgamma_d) (rad)
+    and altitude error e_h = h_F - (h_L + dh) (m); see the module docstring."""
+    sel = (fol.t_s >= t0) & (fol.t_s < t1)
+    t = fol.t_s[sel]
+    p_f = fol.p_ned_m[sel]
+    p_l = led.p_ned_at(t)
+    psi_l = led.psi_at(t)
+    ok_rows = np.isfinite(p_l[:, 0]) & np.isfinite(psi_l)
+    t, p_f, p_l, psi_l = t[ok_rows], p_f[ok_rows], p_l[ok_rows], psi_l[ok_rows]
+    dn = p_l[:, 0] - p_f[:, 0]
+    de = p_l[:, 1] - p_f[:, 1]
+    gamma = np.arctan2(de, dn)
+    e_l = np.hypot(dn, de) - row.l_d_m
+    e_b = wrap_pi((psi_l - gamma) - row.dgamma_d_rad)
+    e_h = (-p_f[:, 2] - (-p_l[:, 2])) - row.dh_m
+    return t, p_f, e_l, e_b, e_h
+
+
 def _follower_segment(
     scenario: Scenario,
     tracks: Mapping[int, TrackSeries],
@@ -460,20 +483,7 @@ def _follower_segment(
     led = tracks.get(row.leader_id)
     if fol is None or led is None:
         return None
-    sel = (fol.t_s >= t0) & (fol.t_s < t1)
-    t = fol.t_s[sel]
-    p_f = fol.p_ned_m[sel]
-    p_l = led.p_ned_at(t)
-    psi_l = led.psi_at(t)
-    ok_rows = np.isfinite(p_l[:, 0]) & np.isfinite(psi_l)
-    t, p_f, p_l, psi_l = t[ok_rows], p_f[ok_rows], p_l[ok_rows], psi_l[ok_rows]
-    dn = p_l[:, 0] - p_f[:, 0]
-    de = p_l[:, 1] - p_f[:, 1]
-    dist = np.hypot(dn, de)
-    gamma = np.arctan2(de, dn)
-    e_l = dist - row.l_d_m
-    e_b = wrap_pi((psi_l - gamma) - row.dgamma_d_rad)
-    e_h = (-p_f[:, 2] - (-p_l[:, 2])) - row.dh_m
+    t, p_f, e_l, e_b, e_h = formation_errors(fol, led, row, t0, t1)
 
     tol_l = crit.distance_error_max_fraction * row.l_d_m
     tol_b = crit.bearing_error_max_rad

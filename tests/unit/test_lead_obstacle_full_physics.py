@@ -39,7 +39,7 @@ def test_lead_reaches_target_behind_obstacle_without_touching_it(as800, east_m) 
     obstacle_ne, radius = (250.0, east_m), 15.0
     target = Target((500.0, 0.0, -30.0), final=True)
     obstacle = Obstacle.at((obstacle_ne[0], obstacle_ne[1], -30.0), radius)
-    clearance, d_target = [], []
+    clearance, d_target, east_at_obstacle = [], [], None
     for k in range(int(400 / 0.1)):
         r = lead.step(0.1, _own(ship), target, [obstacle])
         ref = HeadingSpeedAltitude(r.psi_d_rad, r.u_d_mps, r.h_d_up_m, r.r_ff_radps, r.u_dot_ff_mps2, r.h_dot_ff_mps)
@@ -48,7 +48,11 @@ def test_lead_reaches_target_behind_obstacle_without_touching_it(as800, east_m) 
         p = s.p_ned_m
         clearance.append(math.hypot(p[0] - obstacle_ne[0], p[1] - obstacle_ne[1]) - radius - HALF_HULL_M)
         d_target.append(math.hypot(p[0] - 500.0, p[1]))
+        if east_at_obstacle is None and p[0] >= obstacle_ne[0]:
+            east_at_obstacle = float(p[1])
     assert min(clearance) > 0.0, f"hull touched the obstacle: clearance {min(clearance):.1f} m"
     assert d_target[-1] < 5.0 + 5.0      # stops its row's 5 m short, within 5 m
-    # It really went around: the obstacle was on the direct path.
-    assert abs(east_m) < radius
+    # The obstacle stood on the direct path; abeam of it the lead was clear of it to one side
+    # (which side is the dynamics' choice: with the centre 5 m left it went round the left, wide).
+    assert east_at_obstacle is not None
+    assert abs(east_at_obstacle - east_m) > radius + HALF_HULL_M
