@@ -175,20 +175,20 @@ class FormationModule:
             self.controller.reset()
         own = OwnState(own_k.p_ned_m, own_k.psi_rad, own_k.u_mps, own_k.h_up_m, own_k.v_ned_mps,
                        v.airspeed_mps)
-        obstacles = self._sensed_obstacles(own_k)
+        leader_k = None
+        if not is_lead and self._leader_rx_t is not None:
+            leader_k = self._leader.kinematics(v.frame_origin)
+        obstacles = self._sensed_obstacles(own_k, leader_k)
         if is_lead:
             self._lead_tick(t_s, dt, own, obstacles)
         else:
-            self._follower_tick(t_s, dt, own, own_k, obstacles)
+            self._follower_tick(t_s, dt, own, own_k, leader_k, obstacles)
 
-    def _sensed_obstacles(self, own_k: Kinematics) -> list[Obstacle]:
+    def _sensed_obstacles(self, own_k: Kinematics, leader_k: Optional[Kinematics]) -> list[Obstacle]:
         """OBSTACLE_DISTANCE sectors as small round obstacles; the sectors that see this airship's
         own leader are dropped, since the formation dynamics already keep the distance to it (as a
         repeller as well it would push the follower 14-29 % off its column distance)."""
-        leader_p = None
-        if self.status.leader_id is not None and self._leader_rx_t is not None and self.vehicle.frame_origin:
-            lk = self._leader.kinematics(self.vehicle.frame_origin)
-            leader_p = None if lk is None else lk.p_ned_m
+        leader_p = None if leader_k is None else leader_k.p_ned_m
         out = []
         for o in self.vehicle.obstacles:
             r = o.distance_m * math.tan(o.half_width_rad)
@@ -245,8 +245,7 @@ class FormationModule:
         return p, seq == nav[-1], speed
 
     def _follower_tick(self, t_s: float, dt: float, own: OwnState, own_k: Kinematics,
-                       obstacles: list[Obstacle]) -> None:
-        leader_k = self._leader.kinematics(self.vehicle.frame_origin) if self._leader_rx_t is not None else None
+                       leader_k: Optional[Kinematics], obstacles: list[Obstacle]) -> None:
         stale = (self._leader_rx_t is None or t_s - self._leader_rx_t > self.cfg.leader_timeout_s
                  or self._leader_gone)
         if stale or leader_k is None:

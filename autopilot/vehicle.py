@@ -56,13 +56,13 @@ class Origin:
     lat_deg: float
     lon_deg: float
     alt_m: float
+    _frame: NedFrame = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_frame", NedFrame(self.lat_deg, self.lon_deg, self.alt_m))
 
     def to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> tuple[float, float, float]:
-        f = self.__dict__.get("_frame")
-        if f is None:
-            f = NedFrame(self.lat_deg, self.lon_deg, self.alt_m)
-            object.__setattr__(self, "_frame", f)
-        return f.to_ned(lat_deg, lon_deg, alt_m)
+        return self._frame.to_ned(lat_deg, lon_deg, alt_m)
 
 
 @dataclass(frozen=True)
