@@ -17,7 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from airship_common.config import ConfigError, load_yaml_model
 from airship_sitl.physics import dynamics as dyn
-from airship_sitl.physics.added_mass import added_mass_matrix, lamb_factors
+from airship_sitl.physics.added_mass import added_mass_matrix
 from airship_sitl.physics.gnc import Smtrx
 
 Pos = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
@@ -256,7 +256,3 @@ def load_airship_model(path: str | Path) -> AirshipModel:
     cfg = load_yaml_model(path, AirshipModelCfg)
     return build_model(cfg, str(path))
 
-
-def lamb_of(model: AirshipModel):
-    """Lamb's factors of the model's hull (for reports and docs)."""
-    return lamb_factors(model.cfg.hull.length_m, model.cfg.hull.D_m)
