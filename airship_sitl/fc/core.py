@@ -140,6 +140,7 @@ class FlightController:
         self.last_setpoint_rejection = ""
         self.dispatcher = CommandDispatcher(self)
         self.scheduler = tm.StreamScheduler(self.links, self._default_interval_s)
+        self.params.add_listener(lambda name, _v: self.scheduler.invalidate() if name.startswith("SR_") else None)
         first = 1 if config.personality is Personality.ARDUPILOT else 0
         self.sequencer = MissionSequencer(first_seq=first)
         self.mission = MissionServer(
@@ -271,6 +272,7 @@ class FlightController:
             self._last_landed_state = ls
             self.outbox.send(None, mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_UNDEFINED, ls))
         t_sim = self.clock.now()
+        built: dict[int, Any] = {}  # one message per stream and instant, whichever links it goes to
         for link in self.links:
             due = self.scheduler.due(link, t_sim)
             if not due:
@@ -278,7 +280,7 @@ class FlightController:
             if frame is None:
                 frame = self._telemetry_frame()
             for msgid in due:
-                msg = self._build(msgid, frame)
+                msg = built[msgid] if msgid in built else built.setdefault(msgid, self._build(msgid, frame))
                 if msg is not None:
                     self.outbox.send(link, msg)
 

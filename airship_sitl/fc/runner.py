@@ -118,14 +118,20 @@ class Runner:
                     self.fc.counters["handler_errors"] = self.fc.counters.get("handler_errors", 0) + 1
 
     def flush(self) -> None:
+        """Send what the flight controller queued: per link one batch (as few datagrams as fit),
+        in queue order; a message for several links is packed once."""
+        batches: dict[str, list[Any]] = {name: [] for name in self.links}
         for out in self.fc.drain():
             if out.link is None:
-                for link in self._socks:
-                    link.send(out.msg)
+                for b in batches.values():
+                    b.append(out.msg)
             else:
-                link = self.links.get(out.link)
-                if link is not None:
-                    link.send(out.msg)
+                b = batches.get(out.link)
+                if b is not None:
+                    b.append(out.msg)
+        payloads: dict = {}
+        for link in self._socks:
+            link.send_batch(batches[link.name], payloads)
 
     def _count_errors(self) -> None:
         tot = {"rx_bad_crc": 0, "rx_malformed": 0, "rx_signature": 0, "rx_unknown_msgid": 0}

@@ -84,6 +84,15 @@ class StreamScheduler:
         self.default_interval_s = default_interval_s
         self._override: dict[str, dict[int, float]] = {ln: {} for ln in links}
         self._next: dict[str, dict[int, float]] = {ln: {} for ln in links}
+        # per link: (msgid, interval) of the streams that are on, and the earliest due time; both
+        # rebuilt after any interval change (`invalidate`, set_interval_us)
+        self._active: dict[str, list[tuple[int, float]]] = {}
+        self._earliest: dict[str, float] = {}
+
+    def invalidate(self) -> None:
+        """Default intervals may have changed (a stream-rate parameter was set)."""
+        self._active.clear()
+        self._earliest.clear()
 
     def interval_s(self, link: str, msgid: int) -> float:
         """Current interval (s); math.inf = off."""
@@ -102,23 +111,32 @@ class StreamScheduler:
         else:
             ov[msgid] = interval_us * 1e-6
         self._next[link].pop(msgid, None)
+        self._active.pop(link, None)
+        self._earliest.pop(link, None)
 
     def set_rate_hz(self, link: str, msgid: int, hz: float) -> None:
         self.set_interval_us(link, msgid, -1 if hz <= 0 else 1e6 / hz)
 
     def due(self, link: str, now_s: float) -> list[int]:
-        """Messages due on `link` at wall time now_s (and schedules their next time)."""
+        """Messages due on `link` at time now_s (s) (and schedules their next time)."""
+        if now_s < self._earliest.get(link, -math.inf) - 1e-6:
+            return []  # nothing due: the earliest stream's time has not come
+        active = self._active.get(link)
+        if active is None:
+            active = [(i, iv) for i in STREAMED if math.isfinite(iv := self.interval_s(link, i))]
+            self._active[link] = active
         out = []
         nxt = self._next[link]
-        for msgid in STREAMED:
-            iv = self.interval_s(link, msgid)
-            if not math.isfinite(iv):
-                continue
+        earliest = math.inf
+        for msgid, iv in active:
             t = nxt.get(msgid)
             if t is None or now_s >= t - 1e-6:  # tolerance: float noise of accumulated times
                 out.append(msgid)
                 # Keep phase but never fall behind by more than one interval.
-                nxt[msgid] = max((t if t is not None else now_s) + iv, now_s)
+                t = nxt[msgid] = max((t if t is not None else now_s) + iv, now_s)
+            if t < earliest:
+                earliest = t
+        self._earliest[link] = earliest
         return out
 
 

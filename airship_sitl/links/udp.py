@@ -8,6 +8,16 @@ numbers and, with a key, MAVLink 2 signatures. `UdpLink` puts a codec on a socke
 Addressing: the link binds `local` and sends every message to the fixed `remote` (if any) and to
 every peer it has heard from in the last `peer_timeout_s` seconds, so both client styles work:
 a client that listens (`udpin://0.0.0.0:<remote>`) and one that sends first to `local`.
+
+Batching: `send_batch` packs the frames of one tick into as few datagrams as fit in
+`MAX_DATAGRAM_BYTES` (MAVLink over UDP allows several frames per datagram; pymavlink, MAVProxy,
+MAVSDK and QGroundControl parse them all) and sends each datagram once per target.
+
+No listener: with IP_RECVERR (Linux) the kernel reports the ICMP port-unreachable a datagram to a
+closed loopback port causes, with the destination. Such a target gets at most one datagram per
+`DEAD_PROBE_S` wall seconds (a probe) until a probe draws no error or a datagram arrives from it,
+so a ground station started later sees the vehicle within about a second. Every frame is still
+encoded and written to the .tlog as if sent.
 """
 
 from __future__ import annotations
@@ -16,17 +26,35 @@ import os
 
 os.environ.setdefault("MAVLINK20", "1")
 
+import errno
 import socket
+import struct
 import time
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any, Optional, Sequence
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from airship_sitl.links.tlog import TlogWriter
 
+try:
+    from fastcrc.crc16 import mcrf4xx as _mcrf4xx
+except ImportError:  # pymavlink's own (slower) X.25 CRC
+    _mcrf4xx = None
+
 SIGNING_EPOCH_S = 1420070400  # 2015-01-01T00:00:00Z
 UNSIGNED_ALLOWED = {mav.MAVLINK_MSG_ID_RADIO_STATUS}
+MAX_DATAGRAM_BYTES = 1400   # below the Ethernet MTU and MAVSDK's 2 kB receive buffer
+DEAD_PROBE_S = 1.0          # wall s between datagrams to a target that refused the last one
+_HDR_V2 = struct.Struct("<BBBBBBBHB")
+_CRC = struct.Struct("<H")
+_IP_RECVERR = getattr(socket, "IP_RECVERR", 11)
+
+
+def _x25(buf: bytes) -> int:
+    if _mcrf4xx is not None:
+        return _mcrf4xx(buf, 0xFFFF)
+    return mav.x25crc(buf).crc
 
 
 @dataclass
@@ -41,6 +69,8 @@ class LinkCounters:
     rx_bad_signature: int = 0
     rx_unsigned_refused: int = 0
     tx_frames: int = 0
+    tx_datagrams: int = 0
+    tx_skipped: int = 0         # datagrams not sent to a target known to have no listener
     tx_errors: int = 0
 
     def as_dict(self) -> dict[str, int]:
@@ -127,12 +157,30 @@ class MavlinkCodec:
             self._reset_parser()
         return out
 
-    def encode(self, msg: Any) -> bytes:
-        buf = bytes(msg.pack(self.mav))
+    def encode(self, msg: Any, payloads: Optional[dict[int, tuple[int, int, bytes]]] = None,
+               t_unix_s: Optional[float] = None) -> bytes:
+        """One frame of `msg` with this link's next sequence number (and signature, with a key).
+
+        `payloads` (id(msg) -> (msgid, crc_extra, payload)) is shared by the links of one flush:
+        the message's payload is packed once and only the header and CRC are made per link,
+        byte for byte what pymavlink's `pack` gives. It must not outlive the flush's messages."""
+        key = id(msg)
+        cached = None if payloads is None or self.signing else payloads.get(key)
+        if cached is None:
+            buf = bytes(msg.pack(self.mav))
+            if payloads is not None and not self.signing and buf[0] == mav.PROTOCOL_MARKER_V2:
+                payloads[key] = (msg.get_msgId(), msg.crc_extra, buf[10:-2])
+        else:
+            msgid, crc_extra, payload = cached
+            m = self.mav
+            hdr = _HDR_V2.pack(253, len(payload), 0, 0, m.seq, m.srcSystem, m.srcComponent,
+                               msgid & 0xFFFF, msgid >> 16)
+            body = hdr + payload
+            buf = body + _CRC.pack(_x25(body[1:] + bytes((crc_extra,))))
         self.mav.seq = (self.mav.seq + 1) % 256
         self.counters.tx_frames += 1
         if self.tlog is not None:
-            self.tlog.write(buf)
+            self.tlog.write(buf, t_unix_s)
         return buf
 
 
@@ -148,10 +196,18 @@ class UdpLink:
     sock: socket.socket = field(init=False)
     peers: dict[tuple[str, int], float] = field(init=False, default_factory=dict)
 
+    dead: dict[tuple[str, int], float] = field(init=False, default_factory=dict)
+    """Targets that refused a datagram (ICMP port unreachable) -> wall time of the next probe."""
+
     def __post_init__(self) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 0)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        try:
+            self.sock.setsockopt(socket.IPPROTO_IP, _IP_RECVERR, 1)
+            self._recverr = True
+        except OSError:  # not Linux: every target is always sent to
+            self._recverr = False
         self.sock.bind(self.local)
         self.sock.setblocking(False)
 
@@ -171,13 +227,31 @@ class UdpLink:
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
                 break
-            except OSError:
-                break  # e.g. ICMP port unreachable from an earlier send: harmless on UDP
+            except OSError as e:
+                if e.errno == errno.ECONNREFUSED and self._recverr:
+                    self._read_errors()  # an earlier send's ICMP error, reported here once
+                    continue
+                break
             msgs = self.codec.decode(data)
             if msgs:
                 self.peers[addr] = now
+                self.dead.pop(addr, None)
             out.extend(msgs)
         return out
+
+    def _read_errors(self) -> None:
+        """Drain the socket's error queue: every refused destination becomes dead until its probe."""
+        if not self._recverr:
+            return
+        for _ in range(64):
+            try:
+                _data, _anc, _flags, addr = self.sock.recvmsg(1, 512, socket.MSG_ERRQUEUE)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return
+            if addr:
+                self.dead[(addr[0], addr[1])] = time.monotonic() + DEAD_PROBE_S
 
     def _targets(self) -> list[tuple[str, int]]:
         now = time.monotonic()
@@ -190,12 +264,60 @@ class UdpLink:
         return targets
 
     def send(self, msg: Any) -> None:
-        buf = self.codec.encode(msg)
+        """Encode and send one message (one datagram)."""
+        self._send_datagrams([self.codec.encode(msg)])
+
+    def send_batch(self, msgs: Sequence[Any], payloads: Optional[dict] = None) -> None:
+        """Encode `msgs` in order and send them in as few datagrams as fit MAX_DATAGRAM_BYTES.
+        `payloads`: see MavlinkCodec.encode (shared by the links of one flush)."""
+        if not msgs:
+            return
+        t = time.time() if self.codec.tlog is not None else None
+        enc = self.codec.encode
+        grams: list[bytes] = []
+        cur: list[bytes] = []
+        size = 0
+        for m in msgs:
+            f = enc(m, payloads, t)
+            if cur and size + len(f) > MAX_DATAGRAM_BYTES:
+                grams.append(b"".join(cur))
+                cur, size = [], 0
+            cur.append(f)
+            size += len(f)
+        grams.append(b"".join(cur))
+        self._send_datagrams(grams)
+
+    def _send_datagrams(self, grams: list[bytes]) -> None:
+        self._read_errors()
+        now = time.monotonic()
+        c = self.codec.counters
         for addr in self._targets():
+            probe = self.dead.get(addr)
+            if probe is not None:
+                if now < probe:
+                    c.tx_skipped += len(grams)
+                    continue
+                del self.dead[addr]  # probe: a refusal marks it dead again
+            for g in grams:
+                self._sendto(g, addr)
+
+    def _sendto(self, data: bytes, addr: tuple[str, int]) -> None:
+        c = self.codec.counters
+        for _ in range(2):
             try:
-                self.sock.sendto(buf, addr)
-            except OSError:
-                self.codec.counters.tx_errors += 1
+                self.sock.sendto(data, addr)
+                c.tx_datagrams += 1
+                return
+            except OSError as e:
+                # With IP_RECVERR an ICMP error of an *earlier* datagram fails the next send
+                # once (whatever its destination): learn who refused, then send again.
+                if e.errno != errno.ECONNREFUSED or not self._recverr:
+                    break
+                self._read_errors()
+                if addr in self.dead:
+                    c.tx_skipped += 1
+                    return
+        c.tx_errors += 1
 
     def close(self) -> None:
         self.sock.close()
