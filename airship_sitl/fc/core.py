@@ -74,6 +74,7 @@ FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 255   # 0.1.0 release
 LANDED_H_M = 0.3        # within this height above home and ...
 LANDED_VZ_MPS = 0.3     # ... slower than this vertically counts as on the ground
 FORCE_MAGIC = 21196
+_OBSTACLE_ID = tm.ID["OBSTACLE_DISTANCE"]
 
 
 @dataclass(frozen=True)
@@ -266,19 +267,18 @@ class FlightController:
         self._check_failsafes(now)
         if now >= self._next_hb:
             self._send_heartbeat()
-        frame = None
         ls = self.landed_state()
         if ls != self._last_landed_state:
             self._last_landed_state = ls
             self.outbox.send(None, mav.MAVLink_extended_sys_state_message(mav.MAV_VTOL_STATE_UNDEFINED, ls))
         t_sim = self.clock.now()
+        dues = [(link, due) for link in self.links if (due := self.scheduler.due(link, t_sim))]
+        if not dues:
+            return
+        # the obstacle sensor's ray cast only when its message goes out (2 Hz of 5)
+        frame = self._telemetry_frame(obstacle=any(_OBSTACLE_ID in due for _, due in dues))
         built: dict[int, Any] = {}  # one message per stream and instant, whichever links it goes to
-        for link in self.links:
-            due = self.scheduler.due(link, t_sim)
-            if not due:
-                continue
-            if frame is None:
-                frame = self._telemetry_frame()
+        for link, due in dues:
             for msgid in due:
                 msg = built[msgid] if msgid in built else built.setdefault(msgid, self._build(msgid, frame))
                 if msg is not None:
@@ -941,7 +941,9 @@ class FlightController:
             return (math.nan, math.nan, -ref.h_up_m), v, ref.psi_rad
         return None, None, None
 
-    def _telemetry_frame(self) -> tm.TelemetryFrame:
+    def _telemetry_frame(self, obstacle: bool = True) -> tm.TelemetryFrame:
+        """Everything the telemetry of this instant is built from; `obstacle=False` leaves
+        OBSTACLE_DISTANCE out (None) for a round that does not send it."""
         s = self.airship.state
         cap = self.params["BAT_CAPACITY"]
         frac = max(0.0, 1.0 - self._bat_mah / cap)
@@ -952,9 +954,9 @@ class FlightController:
         a = s.actuators
         thrust = (a.T_port_n + a.T_stbd_n) / max(2 * lim.T_side_max_n, 1e-9)
         seq = self.sequencer
-        obstacle = None
-        if self.cfg.obstacle_sensor:
-            obstacle = self.sensor.message(s.p_ned_m, float(s.rpy_rad[2]), int(round(s.t_s * 1e6)))
+        obstacle_msg = None
+        if obstacle and self.cfg.obstacle_sensor:
+            obstacle_msg = self.sensor.message(s.p_ned_m, float(s.rpy_rad[2]), int(round(s.t_s * 1e6)))
         return tm.TelemetryFrame(
             state=s, geo=self._geo(s), home=self.home, home_ned=self.home_ned, origin=self.frame.origin,
             armed=self.armed,
@@ -964,7 +966,7 @@ class FlightController:
             mission_seq=seq.current, mission_total=seq.total, mission_state=seq.state,
             mission_mode=1 if self.mode is FlightMode.MISSION else 0,
             target_ned=tp, target_vel_ned=tv, target_yaw_rad=ty, thrust_fraction=thrust,
-            unix_epoch_s=self.cfg.unix_epoch0_s + s.t_s, obstacle=obstacle,
+            unix_epoch_s=self.cfg.unix_epoch0_s + s.t_s, obstacle=obstacle_msg,
             comm_errors=dict(self.comm_errors),
         )
 
