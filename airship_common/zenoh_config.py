@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import json
+import os
 import random
 import re
 import socket
@@ -31,9 +32,28 @@ from airship_common.bus import StateStore
 
 DEFAULT_ROUTER_ENDPOINT = "tcp/127.0.0.1:7447"
 DEFAULT_LEASE_MS = 2000
+LEASE_MS_MIN, LEASE_MS_MAX = 200, 60_000
+LEASE_ENV = "AIRSHIP_ZENOH_LEASE_MS"
+"""Environment variable: the lease (ms) of sessions opened without an explicit one. The launcher
+sets it for its children from the scenario's `bus.lease_ms`, so every process of a swarm (and
+its router) uses the same lease."""
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
 
 _ENDPOINT_RE = re.compile(r"^(tcp|tls|udp|quic|ws)/(\[[0-9A-Fa-f:]+\]|[A-Za-z0-9_.\-]+):(\d{1,5})$")
+
+
+def default_lease_ms() -> int:
+    """The lease (ms) for sessions opened without one: $AIRSHIP_ZENOH_LEASE_MS, else 2000."""
+    text = os.environ.get(LEASE_ENV, "").strip()
+    if not text:
+        return DEFAULT_LEASE_MS
+    try:
+        v = int(text)
+    except ValueError:
+        raise ValueError(f"{LEASE_ENV}={text!r}: expected an integer number of milliseconds") from None
+    if not LEASE_MS_MIN <= v <= LEASE_MS_MAX:
+        raise ValueError(f"{LEASE_ENV}={v}: lease must be {LEASE_MS_MIN}..{LEASE_MS_MAX} ms")
+    return v
 
 
 def _check_endpoint(endpoint: str) -> str:
@@ -78,7 +98,7 @@ class BusConfig(BaseModel):
     """Other hosts' router endpoints this router connects to (router to router)."""
     connect: list[str] | None = None
     """Endpoints clients on this host connect to; default ``listen``, 0.0.0.0/[::] -> loopback."""
-    lease_ms: int = Field(default=DEFAULT_LEASE_MS, ge=200, le=60_000)
+    lease_ms: int = Field(default=DEFAULT_LEASE_MS, ge=LEASE_MS_MIN, le=LEASE_MS_MAX)
     """Link lease (ms): a hung (not crashed) process is declared gone after this long."""
     connect_timeout_ms: int = Field(default=DEFAULT_CONNECT_TIMEOUT_MS, ge=-1)
     """How long a client waits for its router at open (ms); -1 waits forever."""
@@ -157,7 +177,7 @@ def router_config(
     listen_endpoint: str | Sequence[str] = DEFAULT_ROUTER_ENDPOINT,
     *,
     connect_routers: Sequence[str] = (),
-    lease_ms: int = DEFAULT_LEASE_MS,
+    lease_ms: int | None = None,
     auth: UserPassword | None = None,
     credentials_file: str | Path | None = None,
 ) -> zenoh.Config:
@@ -165,9 +185,10 @@ def router_config(
 
     ``connect_routers`` are other hosts' routers (multi-host); ``auth`` is this router's own
     credentials when it connects to them; ``credentials_file`` ('user:password' lines) makes it
-    refuse sessions that do not present one of those credentials.
+    refuse sessions that do not present one of those credentials. ``lease_ms`` None:
+    `default_lease_ms()`.
     """
-    conf = _common(lease_ms, auth)
+    conf = _common(default_lease_ms() if lease_ms is None else lease_ms, auth)
     conf["mode"] = "router"
     # Without multicast there is nobody to wait for at open; the default delay costs 0.5 s.
     conf["scouting"]["delay"] = 0
@@ -194,7 +215,7 @@ def router_config(
 def client_config(
     connect_endpoints: str | Sequence[str],
     *,
-    lease_ms: int = DEFAULT_LEASE_MS,
+    lease_ms: int | None = None,
     connect_timeout_ms: int = DEFAULT_CONNECT_TIMEOUT_MS,
     auth: UserPassword | None = None,
 ) -> zenoh.Config:
@@ -202,12 +223,13 @@ def client_config(
 
     The client waits up to ``connect_timeout_ms`` (-1: forever) for a router at open, then raises
     zenoh.ZError; after a router restart it reconnects within about 0.3 s (fast retry,
-    notes/zenoh.md 2.4) and re-declares its subscriptions by itself.
+    notes/zenoh.md 2.4) and re-declares its subscriptions by itself. ``lease_ms`` None:
+    `default_lease_ms()`.
     """
     eps = _as_list(connect_endpoints)
     if not eps:
         raise ValueError("client_config needs at least one router endpoint")
-    conf = _common(lease_ms, auth)
+    conf = _common(default_lease_ms() if lease_ms is None else lease_ms, auth)
     conf["mode"] = "client"
     conf["connect"] = {
         "endpoints": eps,

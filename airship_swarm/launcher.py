@@ -26,7 +26,7 @@ import yaml
 
 from airship_common.bus import SwarmBus
 from airship_common.lockstep import LockstepError, LockstepMaster
-from airship_common.zenoh_config import open_router
+from airship_common.zenoh_config import LEASE_ENV, open_router, router_config
 from airship_sitl.links.ports import default_ports
 from airship_swarm.scenario import Scenario
 
@@ -108,7 +108,7 @@ class Swarm:
         o = self.opts
         o.run_dir.mkdir(parents=True, exist_ok=True)
         (o.run_dir / "logs").mkdir(exist_ok=True)
-        session = self._stack.enter_context(open_router(self.endpoint))
+        session = self._stack.enter_context(open_router(router_config(self.endpoint, lease_ms=self.scenario.lease_ms)))
         self.bus = SwarmBus(session, o.swarm_id)
         self._stack.callback(self.bus.close)
         names = set()
@@ -162,6 +162,11 @@ class Swarm:
         return [sys.executable, "-m", "autopilot.cli", "--id", str(a.id), "--port-offset", str(o.port_offset),
                 "--bus", self.endpoint, "--swarm", o.swarm_id, "--clock", "lockstep", "--seed", str(seed)]
 
+    def child_env(self) -> dict[str, str]:
+        """Environment of every child: MAVLink 2, unbuffered output, and the scenario's Zenoh
+        lease (AIRSHIP_ZENOH_LEASE_MS, read by airship_common.zenoh_config)."""
+        return dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1", **{LEASE_ENV: str(self.scenario.lease_ms)})
+
     def _spawn(self, argv: list[str], name: str) -> Child:
         log_path = self.opts.run_dir / "logs" / f"{name}.log"
         self._argv_of[name] = argv
@@ -171,7 +176,7 @@ class Swarm:
             Path(prof).mkdir(parents=True, exist_ok=True)
             argv = [argv[0], "-m", "cProfile", "-o", str(Path(prof) / f"{name}.prof"), "-m"] + argv[2:]
         fh = open(log_path, "ab")
-        env = dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1")
+        env = self.child_env()
         proc = subprocess.Popen(argv, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 preexec_fn=_die_with_parent, env=env)
         fh.close()

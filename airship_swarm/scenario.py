@@ -30,6 +30,7 @@ from pydantic import (
 )
 
 from airship_common.config import ConfigError, load_yaml_model
+from airship_common.zenoh_config import DEFAULT_LEASE_MS, LEASE_MS_MAX, LEASE_MS_MIN
 from airship_sitl.environment.config import WindConfig
 from airship_sitl.physics.params import AirshipModelCfg
 from autopilot.formation import FormationError, FormationMatrix
@@ -308,11 +309,16 @@ class BusSpec(_Strict):
     router_connect: other hosts' routers to connect to, e.g. "tcp/10.0.0.2:7447".
     config_file: optional Zenoh JSON5 config for the router (e.g. user/password or TLS),
         relative to the scenario file or absolute.
+    lease_ms: Zenoh link lease (ms, 200..60000, default 2000) of the router and of every
+        process the launcher starts: a session that sends nothing for this long (a hung or
+        starved process) is declared gone. Large swarms on few cores need more, so that
+        overload slows the clock instead of ending the run.
     """
 
     router_listen: list[str] = Field(default_factory=list)
     router_connect: list[str] = Field(default_factory=list)
     config_file: Path | None = None
+    lease_ms: int = Field(default=DEFAULT_LEASE_MS, ge=LEASE_MS_MIN, le=LEASE_MS_MAX)
 
     @field_validator("router_listen", "router_connect")
     @classmethod
@@ -355,6 +361,11 @@ class Scenario(_Strict):
     success: SuccessCriteria
     simulation: SimulationSpec = SimulationSpec()
     bus: BusSpec | None = None
+
+    @property
+    def lease_ms(self) -> int:
+        """Zenoh lease (ms) of the swarm's sessions (`bus.lease_ms`, default 2000)."""
+        return self.bus.lease_ms if self.bus is not None else DEFAULT_LEASE_MS
 
     _source: Path | None = PrivateAttr(default=None)
 

@@ -82,12 +82,13 @@ def telemetry_rates(
 
 
 def measure(
-    n: int, layout: str, sim_seconds: float, warmup_s: float, port_offset: int, work: Path
+    n: int, layout: str, sim_seconds: float, warmup_s: float, port_offset: int, work: Path,
+    lease_ms: int | None = None,
 ) -> dict:
     from airship_swarm.launcher import Swarm, SwarmOptions
 
     os.environ.pop("AIRSHIP_PROFILE_DIR", None)
-    sc = load(swarm_scenario(n, layout, work / "scenarios"))
+    sc = load(swarm_scenario(n, layout, work / "scenarios", lease_ms=lease_ms))
     run_dir = work / f"n{n}"
     tlogs = run_dir / "tlogs"
     tlogs.mkdir(parents=True, exist_ok=True)
@@ -182,6 +183,9 @@ def main() -> None:
     ap.add_argument("--mem-limit-gb", type=float, default=18.0)
     ap.add_argument("--port-offset", type=int, default=DEFAULT_PORT_OFFSET)
     ap.add_argument("--work", type=Path, default=None, help="run directory (default: a temp dir)")
+    ap.add_argument("--lease-ms", type=int, default=30_000,
+                    help="Zenoh lease of the generated scenarios (bus.lease_ms): an overloaded swarm "
+                    "slows down instead of losing a starved participant (default %(default)s)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     sizes = sorted({int(x) for x in args.n.split(",") if x.strip()})
@@ -202,7 +206,8 @@ def main() -> None:
                 )
                 continue
         try:
-            p = measure(n, args.layout, args.sim_seconds, args.warmup_s, args.port_offset, work)
+            p = measure(n, args.layout, args.sim_seconds, args.warmup_s, args.port_offset, work,
+                        args.lease_ms)
         except Exception as e:  # noqa: BLE001 - a point that fails is reported, the curve goes on
             points.append({"n": n, "failed": f"{type(e).__name__}: {e}"[:2000]})
             print(json.dumps(points[-1]), file=sys.stderr, flush=True)
@@ -237,6 +242,7 @@ def main() -> None:
                 "speedup": 1.0,
                 "sim_seconds": args.sim_seconds,
                 "warmup_s": args.warmup_s,
+                "lease_ms": args.lease_ms,
                 "nominal_gpi_hz": NOMINAL_POS_HZ,
                 "largest_n_holding_real_time": max(held) if held else None,
                 "points": points,

@@ -176,13 +176,15 @@ def swarm_scenario(
     spacing_m: float = 30.0,
     leg_m: float = 2000.0,
     sim_limit_s: float = 3600.0,
+    lease_ms: int | None = None,
 ) -> Path:
     """Write an N-airship scenario (as800 model, fig7's origin, calm air) to out_dir and return
     its path. layout "chain": airship i+1 follows airship i, 30 m straight behind (a column);
     "tree": binary tree, airship i follows airship i // 2, children 45 deg behind-left and
     behind-right. Start poses are the formation slots on a grid so no two airships start closer
     than spacing_m (>= the 15 m safety distance of fig7). The lead flies one long northbound leg,
-    so the formation is flying (not waiting) for the whole measurement."""
+    so the formation is flying (not waiting) for the whole measurement. ``lease_ms``: the
+    scenario's Zenoh lease (`bus.lease_ms`; None: the default 2000 ms)."""
     base = yaml.safe_load(FIG7.read_text())
     ships, rows = [], []
     rows.append({"id": 1, "leader": 0, "l_d_m": 5.0, "dgamma_d_deg": 0.0, "dh_m": 40.0})
@@ -234,6 +236,8 @@ def swarm_scenario(
         "success": dict(base["success"], max_sim_duration_s=sim_limit_s),
         "simulation": base["simulation"],
     }
+    if lease_ms is not None:
+        sc["bus"] = {"lease_ms": int(lease_ms)}
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"bench_{layout}_{n}.yaml"
     path.write_text(yaml.safe_dump(sc, sort_keys=False))
