@@ -222,7 +222,8 @@ def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus
         else:
             others = OtherAirships(bus, args.id, LocalFrame(cfg.origin))
             stack.callback(others.close)
-            on_step = lambda f: f.set_other_airships(others.positions_ned())  # noqa: E731
+            # a snapshot each tick, converted only when the obstacle sensor looks (2 Hz)
+            on_step = lambda f: f.set_other_airships(others.snapshot())  # noqa: E731
 
     scheme = {
         "gcs": (ports.gcs_remote, ports.gcs_local),

@@ -7,6 +7,7 @@ from __future__ import annotations
 import struct
 import threading
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -72,8 +73,17 @@ class OtherAirships:
                 self._raw[sysid] = g
 
     def positions_ned(self) -> dict[int, tuple[float, float, float]]:
+        """Newest local-NED position (m) of every other airship heard from."""
+        return self.snapshot()()
+
+    def snapshot(self) -> Callable[[], dict[int, tuple[float, float, float]]]:
+        """The newest samples as of now; the returned callable converts them to local NED (m)
+        when called, so a caller that needs them only sometimes pays only then."""
         with self._lock:
             raw = dict(self._raw)
+        return lambda: self._to_ned(raw)
+
+    def _to_ned(self, raw: dict[int, tuple[int, float, float, float]]) -> dict[int, tuple[float, float, float]]:
         out = {}
         for k, (t, lat, lon, alt) in raw.items():
             cached = self._ned.get(k)

@@ -288,9 +288,16 @@ class FlightController:
         """Messages to send, in order."""
         return self.outbox.drain()
 
-    def set_other_airships(self, positions: Mapping[int, Sequence[float]]) -> None:
-        """Positions (airship id -> p_ned m, local frame) of the others, for the obstacle sensor."""
-        self.sensor.set_other_airships({k: v for k, v in positions.items() if k != self.sysid})
+    def set_other_airships(
+        self, positions: Mapping[int, Sequence[float]] | Callable[[], Mapping[int, Sequence[float]]]
+    ) -> None:
+        """Positions (airship id -> p_ned m, local frame) of the others, for the obstacle sensor;
+        or a callable returning them, called only if the sensor looks before the next call."""
+        if callable(positions):
+            src = positions
+            self.sensor.set_other_airships(lambda: {k: v for k, v in src().items() if k != self.sysid})
+        else:
+            self.sensor.set_other_airships({k: v for k, v in positions.items() if k != self.sysid})
 
     @property
     def state(self) -> VehicleState:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Iterable, Mapping, Sequence
+from typing import Callable, Mapping, Sequence, Union
 
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mav
@@ -57,21 +57,27 @@ class ObstacleSensor:
         self.min_range_m = float(min_range_m)
         self.airship_radius_m = float(airship_radius_m)
         self._others: dict[int, tuple[float, float, float]] = {}
+        self._others_src: Callable[[], Mapping[int, Sequence[float]]] | None = None
         ang = np.radians(np.arange(N_SECTORS) * INCREMENT_DEG)
         self._cos, self._sin = np.cos(ang), np.sin(ang)
 
-    def set_other_airships(self, positions: Mapping[int, Sequence[float]]) -> None:
-        """Positions (id -> p_ned m) of the other airships; replaces the previous set."""
+    def set_other_airships(
+        self, positions: Union[Mapping[int, Sequence[float]], Callable[[], Mapping[int, Sequence[float]]]]
+    ) -> None:
+        """Positions (id -> p_ned m) of the other airships; replaces the previous set. A callable
+        is called (once) only when the sensor next looks: the positions of a swarm are read every
+        tick but needed only at the sensor's rate."""
+        if callable(positions):
+            self._others_src = positions
+            return
+        self._others_src = None
         self._others = {int(k): (float(v[0]), float(v[1]), float(v[2])) for k, v in positions.items()}
 
-    def _cylinders(self, d_m: float) -> Iterable[Cylinder]:
-        for c in self.obstacles:
-            if c.d_top_m <= d_m <= c.d_bottom_m:
-                yield c
-        r = self.airship_radius_m
-        for p in self._others.values():
-            if abs(p[2] - d_m) <= 2 * r:
-                yield Cylinder(p[0], p[1], r, p[2] - 2 * r, p[2] + 2 * r)
+    def _other_positions(self) -> dict[int, tuple[float, float, float]]:
+        if self._others_src is not None:
+            src, self._others_src = self._others_src, None
+            self.set_other_airships(src())
+        return self._others
 
     def ranges_m(self, p_ned: Sequence[float], yaw_rad: float) -> np.ndarray:
         """Range per body sector (m); inf = nothing within range_m."""
@@ -80,17 +86,27 @@ class ObstacleSensor:
         # world direction of each body sector ray
         dn = cw * self._cos - sw * self._sin
         de = sw * self._cos + cw * self._sin
-        for c in self._cylinders(float(p_ned[2])):
-            on, oe = c.n_m - p_ned[0], c.e_m - p_ned[1]
-            dist2 = on * on + oe * oe
-            if dist2 <= c.radius_m**2:
-                out[:] = np.minimum(out, self.min_range_m)
-                continue
-            b = dn * on + de * oe                 # projection of the centre on each ray
-            disc = b * b - (dist2 - c.radius_m**2)
+        d_m = float(p_ned[2])
+        cyl = [(c.n_m, c.e_m, c.radius_m) for c in self.obstacles if c.d_top_m <= d_m <= c.d_bottom_m]
+        r = self.airship_radius_m
+        cyl += [(p[0], p[1], r) for p in self._other_positions().values() if abs(p[2] - d_m) <= 2 * r]
+        if not cyl:
+            return out
+        # all cylinders at once, row k = cylinder k: the same arithmetic per element as one by one
+        c = np.array(cyl)
+        on, oe, r2 = c[:, 0] - p_ned[0], c[:, 1] - p_ned[1], c[:, 2] ** 2
+        dist2 = on * on + oe * oe
+        inside = dist2 <= r2
+        if inside.any():
+            out[:] = self.min_range_m
+            keep = ~inside
+            on, oe, r2, dist2 = on[keep], oe[keep], r2[keep], dist2[keep]
+        if on.size:
+            b = dn[None, :] * on[:, None] + de[None, :] * oe[:, None]   # centre projected on each ray
+            disc = b * b - (dist2 - r2)[:, None]
             hit = (disc >= 0) & (b > 0)
             t = np.where(hit, b - np.sqrt(np.maximum(disc, 0.0)), np.inf)
-            out = np.minimum(out, t)
+            out = np.minimum(out, t.min(axis=0))
         out[out > self.range_m] = np.inf
         return out
 
