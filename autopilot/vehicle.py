@@ -2,7 +2,9 @@
 
 Reads the vehicle's state, obstacle sensor, mode and mission progress; downloads the mission
 (non-blocking, one request per message received, so it works inside a lockstep tick); sends
-setpoints and STATUSTEXT. Works against any MAVLink vehicle by URL: this project's SITL or an
+setpoints and STATUSTEXT. Nothing is sent while reading (`poll`): an answer that needs one is
+sent from `service`, in the tick's work phase, so in lockstep every request reaches the vehicle
+at the start of the next tick and the mission download takes the same ticks in every run. Works against any MAVLink vehicle by URL: this project's SITL or an
 ArduPilot/PX4 airship. No Zenoh here.
 """
 
@@ -156,6 +158,7 @@ class VehicleLink:
         self.obstacles: list[SensedObstacle] = []
         self.latest_frames: dict[str, bytes] = {}
         self._last_hb_sent = -math.inf
+        self._next_item_due = False
         self._asked_origin_at = -math.inf
         self._streams_pending = dict(COMPANION_STREAMS_US)
         self._streams_asked_at = -math.inf
@@ -205,12 +208,12 @@ class VehicleLink:
             self.mission.count = int(msg.count)
             self.mission.items.clear()
             self.mission.next_request = 0
-            self._request_next_item()
+            self._next_item_due = True
         elif t == "MISSION_ITEM_INT" and msg.mission_type == mav.MAV_MISSION_TYPE_MISSION:
             if self.mission.count is not None and msg.seq < self.mission.count:
                 self.mission.items[int(msg.seq)] = msg
                 self.mission.next_request = int(msg.seq) + 1
-                self._request_next_item()
+                self._next_item_due = True
         elif t == "OBSTACLE_DISTANCE":
             self.obstacles = _sectors(msg)
 
@@ -249,6 +252,10 @@ class VehicleLink:
                 self.conn.mav.command_long_send(self.sysid, FC_COMPONENT_ID, mav.MAV_CMD_GET_MESSAGE_INTERVAL, 0,
                                                 msgid, 0, 0, 0, 0, 0, 0)
         m = self.mission
+        if self._next_item_due:
+            self._next_item_due = False
+            self._request_next_item()
+            m.requested_list_at = now
         if want_mission and not m.complete and now - m.requested_list_at > 1.0:
             m.requested_list_at = now
             if m.count is None:
