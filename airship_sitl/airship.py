@@ -15,6 +15,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from airship_sitl.control import lowlevel as ll
 from airship_sitl.control.lowlevel import LowLevelController, Measured
 from airship_sitl.control.references import Idle, Reference
 from airship_sitl.environment.protocols import BodyDisturbance, WindField
@@ -43,6 +44,11 @@ class Airship:
         self.wind = wind
         self.disturbance = disturbance
         self.controller = LowLevelController(model)
+        # its compiled twin's vectors (control/lowlevel.py compiled_update): one call per step
+        self._gains = ll.gain_vector(self.controller)
+        self._loop = np.zeros(ll.NSTATE)
+        self._ref = np.zeros(ll.NREF)
+        self._u_cmd = np.zeros(4)
         lim = model.cfg.control.limits
         self.limits = AirshipLimits(
             u_max_mps=lim.u_max_mps, u_min_mps=lim.u_min_mps, climb_max_mps=lim.climb_max_mps,
@@ -68,6 +74,7 @@ class Airship:
         self.x[dyn.IX_P:dyn.IX_P + 3] = p_ned_m
         self.x[dyn.IX_Q:dyn.IX_Q + 4] = euler2q(0.0, 0.0, float(yaw_rad))
         self.controller.reset()
+        ll._reset_c(self._loop)
         self._wind_now = self._wind_at(self.x[0:3], self.t_s)
         self._observe(_ZERO3, 0.0)
 
@@ -104,23 +111,33 @@ class Airship:
             mu_rad=float(self.x[dyn.IX_ACT + 2]), tau_passive=tuple(o[dyn.O_TAUP:dyn.O_TAUP + 6]))
 
     def step(self, reference: Reference = Idle()) -> VehicleState:
-        """Advance one dt_s under `reference` (closed loop)."""
-        alloc = self.controller.update(reference, self.measured(), self.dt_s)
-        self._saturated = alloc.saturated
-        return self.step_open_loop(np.asarray(alloc.u_cmd, dtype=float))
+        """Advance one dt_s under `reference` (closed loop): the low-level controller's update
+        (LowLevelController, compiled as control.lowlevel.compiled_update) and the RK4 step in
+        one compiled call."""
+        ll.encode_reference(reference, self._ref)
+        tau_d = self._tau_disturbance()
+        v_before = self._obs[dyn.O_V:dyn.O_V + 3]
+        self.x, self._saturated = ll.closed_loop_rk4(
+            self.x, self._ref, self._loop, self._gains, self._obs, self._wind_now, tau_d, self.dt_s,
+            self._u_cmd, *self._args)
+        return self._advance(v_before)
 
     def step_open_loop(self, u_cmd: np.ndarray) -> VehicleState:
         """Advance one dt_s holding raw thruster commands [T_port N, T_stbd N, mu rad, T_stern N]."""
-        vw = self._wind_now
-        if self.disturbance is not None:
-            o = self._obs
-            R = Rquat(self.x[dyn.IX_Q:dyn.IX_Q + 4])
-            tau_d = np.asarray(self.disturbance.tau_body(self.t_s, R, o[dyn.O_VREL:dyn.O_VREL + 3],
-                                                        o[dyn.O_P:dyn.O_P + 3]), dtype=float)
-        else:
-            tau_d = _ZERO6
+        tau_d = self._tau_disturbance()
         v_before = self._obs[dyn.O_V:dyn.O_V + 3]
-        self.x = dyn.rk4_step(self.x, u_cmd, vw, tau_d, self.dt_s, *self._args)
+        self.x = dyn.rk4_step(self.x, u_cmd, self._wind_now, tau_d, self.dt_s, *self._args)
+        return self._advance(v_before)
+
+    def _tau_disturbance(self) -> np.ndarray:
+        if self.disturbance is None:
+            return _ZERO6
+        o = self._obs
+        R = Rquat(self.x[dyn.IX_Q:dyn.IX_Q + 4])
+        return np.asarray(self.disturbance.tau_body(self.t_s, R, o[dyn.O_VREL:dyn.O_VREL + 3],
+                                                    o[dyn.O_P:dyn.O_P + 3]), dtype=float)
+
+    def _advance(self, v_before: np.ndarray) -> VehicleState:
         self.t_s += self.dt_s
         self._wind_now = self._wind_at(self.x[0:3], self.t_s)
         self._observe(v_before, self.dt_s)

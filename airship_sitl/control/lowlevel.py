@@ -264,3 +264,282 @@ class LowLevelController:
         if Ts != Ts_req:
             saturated = True
         return Allocation((T1, T2, mu_cmd, Ts), saturated)
+
+
+# -- the same controller compiled, for the physics loop ------------------------------------------
+#
+# `LowLevelController` above is the readable definition; `compiled_update` is the same arithmetic
+# in the same order (numba, no fastmath), called by Airship.step once per physics step together
+# with the RK4 step (airship_sitl/physics/dynamics.py), so a physics step is one compiled call.
+# tests/unit/test_sitl_perf_physics.py holds the two to the same trajectories.
+
+from numba import njit  # noqa: E402
+
+from airship_sitl.physics import dynamics as _dyn  # noqa: E402
+
+# Reference vector: [kind, f0..f5, flag0, flag1] (flags 1.0 = the optional field is set)
+REF_IDLE, REF_HSA, REF_VEL, REF_POS = 0.0, 1.0, 2.0, 3.0
+NREF = 9
+# Loop state vector: i_u, i_psi, i_h, h_hold_m, has_h_hold, psi_hold_rad, has_psi_hold, on_station, mode
+S_IU, S_IPSI, S_IH, S_HHOLD, S_HAS_HHOLD, S_PSIHOLD, S_HAS_PSIHOLD, S_ONSTATION, S_MODE = range(9)
+NSTATE = 9
+# Gain / limit vector
+(G_KU, G_KIU, G_KR, G_KPSI, G_KIPSI, G_KW, G_KH, G_KIH, G_M11, G_M33, G_M66, G_UMAX, G_UMIN,
+ G_CLIMB, G_RMAX, G_ACC, G_TMAX, G_YP, G_XS, G_TSMAX, G_MUMIN, G_MUMAX, G_YAWRES, G_BANDU,
+ G_BANDH, G_BANDPSI, G_XUU, G_DU) = range(28)
+NGAIN = 28
+
+
+def encode_reference(ref: Reference, out: np.ndarray) -> None:
+    """Write `ref` into the reference vector `out` (NREF floats) of `compiled_update`."""
+    out[:] = 0.0
+    if isinstance(ref, HeadingSpeedAltitude):
+        out[0] = REF_HSA
+        out[1:7] = (ref.psi_rad, ref.u_mps, ref.h_up_m, ref.r_ff_radps, ref.u_dot_ff_mps2, ref.h_dot_ff_mps)
+    elif isinstance(ref, VelocityTarget):
+        out[0] = REF_VEL
+        out[1:4] = ref.v_ned_mps
+        if ref.yaw_rad is not None:
+            out[4], out[7] = ref.yaw_rad, 1.0
+        if ref.yaw_rate_radps is not None:
+            out[5], out[8] = ref.yaw_rate_radps, 1.0
+    elif isinstance(ref, PositionTarget):
+        out[0] = REF_POS
+        out[1:4] = ref.p_ned_m
+        if ref.yaw_rad is not None:
+            out[4], out[7] = ref.yaw_rad, 1.0
+        if ref.max_speed_mps is not None:
+            out[5], out[8] = ref.max_speed_mps, 1.0
+    elif isinstance(ref, Idle):
+        out[0] = REF_IDLE
+    else:
+        raise TypeError(f"unsupported reference {ref!r}")
+
+
+def gain_vector(c: LowLevelController) -> np.ndarray:
+    """The gains and limits of `c` as the vector `compiled_update` reads."""
+    g = np.empty(NGAIN)
+    g[G_KU], g[G_KIU], g[G_KR], g[G_KPSI], g[G_KIPSI] = c.k_u, c.k_iu, c.k_r, c.k_psi, c.k_ipsi
+    g[G_KW], g[G_KH], g[G_KIH] = c.k_w, c.k_h, c.k_ih
+    g[G_M11], g[G_M33], g[G_M66] = c.m11, c.m33, c.m66
+    g[G_UMAX], g[G_UMIN], g[G_CLIMB], g[G_RMAX], g[G_ACC] = c.u_max, c.u_min, c.climb_max, c.r_max, c.accept_radius
+    g[G_TMAX], g[G_YP], g[G_XS], g[G_TSMAX] = c.T_max, c.y_p, c.x_s, c.Ts_max
+    g[G_MUMIN], g[G_MUMAX], g[G_YAWRES] = c.mu_min, c.mu_max, c.yaw_reserve
+    g[G_BANDU], g[G_BANDH], g[G_BANDPSI] = c.band_u, c.band_h, c.band_psi
+    g[G_XUU], g[G_DU] = c.X_uu, c.d_u
+    return g
+
+
+_JIT = dict(cache=True, nogil=True)
+
+
+@njit(**_JIT)
+def _ssa_c(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit(**_JIT)
+def _clip_c(x: float, lo: float, hi: float) -> float:
+    return lo if x < lo else hi if x > hi else x
+
+
+@njit(**_JIT)
+def _dl_mul(x: float, y: float):
+    """x * y as an unevaluated sum hi + lo (Dekker; Veltkamp split at 2^27 + 1)."""
+    t = x * 134217729.0
+    xh = t - (t - x)
+    xl = x - xh
+    t = y * 134217729.0
+    yh = t - (t - y)
+    yl = y - yh
+    p = xh * yh
+    q = xh * yl + xl * yh
+    z = p + q
+    return z, p - z + q + xl * yl
+
+
+@njit(**_JIT)
+def _hypot_c(a: float, b: float) -> float:
+    """math.hypot(a, b) as CPython computes it (vector_norm: scaled, compensated sum of squares,
+    one differential correction), so compiled and Python control agree to the last bit; the C
+    library's hypot differs from it in the last bit for ~0.6 % of inputs."""
+    a, b = abs(a), abs(b)
+    if math.isinf(a) or math.isinf(b):
+        return math.inf
+    if math.isnan(a) or math.isnan(b):
+        return math.nan
+    mx = a if a > b else b
+    if mx == 0.0:
+        return mx
+    _m, e = math.frexp(mx)
+    if e < -1020:
+        return math.hypot(a, b)  # subnormal range: never met by a controller
+    scale = math.ldexp(1.0, -e)
+    csum, frac1, frac2 = 1.0, 0.0, 0.0
+    for x in (a * scale, b * scale):
+        hi, lo = _dl_mul(x, x)
+        s = csum + hi
+        frac2 += (csum - s) + hi
+        csum = s
+        frac1 += lo
+    h = math.sqrt(csum - 1.0 + (frac1 + frac2))
+    hi, lo = _dl_mul(-h, h)
+    s = csum + hi
+    frac2 += (csum - s) + hi
+    csum = s
+    frac1 += lo
+    x = csum - 1.0 + (frac1 + frac2)
+    h += x / (2.0 * h)
+    return h / scale
+
+
+@njit(**_JIT)
+def _reset_c(S: np.ndarray) -> None:
+    for i in range(NSTATE):
+        S[i] = 0.0
+    S[S_MODE] = -1.0
+
+
+@njit(**_JIT)
+def compiled_update(ref: np.ndarray, S: np.ndarray, G: np.ndarray, o: np.ndarray, mu_rad: float,
+                    dt: float, u_cmd: np.ndarray) -> bool:
+    """LowLevelController.update on vectors: reference `ref`, loop state `S` (updated in place),
+    gains `G`, the observation vector `o` of physics.dynamics.observe and the actual vectoring
+    angle; writes [T_port, T_stbd, mu, T_stern] into u_cmd and returns whether a limit bound."""
+    kind = ref[0]
+    if kind == REF_IDLE:
+        _reset_c(S)
+        for i in range(4):
+            u_cmd[i] = 0.0
+        return False
+    if S[S_MODE] != kind:
+        _reset_c(S)
+        S[S_MODE] = kind
+    psi_m = o[_dyn.O_RPY + 2]
+    theta_m = o[_dyn.O_RPY + 1]
+    r_m = o[_dyn.O_W + 2]
+    u_m = o[_dyn.O_VB]
+    h_m = -o[_dyn.O_P + 2]
+    hdot_m = -o[_dyn.O_V + 2]
+    pn, pe = o[_dyn.O_P], o[_dyn.O_P + 1]
+    vn_m, ve_m = o[_dyn.O_V], o[_dyn.O_V + 1]
+    u_max, u_min, climb_max = G[G_UMAX], G[G_UMIN], G[G_CLIMB]
+    # guidance
+    if kind == REF_HSA:
+        psi_d, r_ff, u_d, u_dot_ff, h_d, hd_ff = ref[1], ref[4], _clip_c(ref[2], u_min, u_max), ref[5], ref[3], ref[6]
+    elif kind == REF_VEL:
+        vn, ve, vd = ref[1], ref[2], ref[3]
+        vh = _hypot_c(vn, ve)
+        if S[S_HAS_HHOLD] == 0.0:
+            S[S_HHOLD] = h_m
+            S[S_HAS_HHOLD] = 1.0
+        hd = _clip_c(-vd, -climb_max, climb_max)
+        S[S_HHOLD] += hd * dt
+        if vh > 0.05 * u_max:
+            psi_d = math.atan2(ve, vn)
+            S[S_PSIHOLD] = psi_d
+            S[S_HAS_PSIHOLD] = 1.0
+        elif ref[7] != 0.0:
+            psi_d = ref[4]
+        elif ref[8] != 0.0:
+            S[S_PSIHOLD] = (S[S_PSIHOLD] if S[S_HAS_PSIHOLD] != 0.0 else psi_m) + ref[5] * dt
+            S[S_HAS_PSIHOLD] = 1.0
+            psi_d = S[S_PSIHOLD]
+        else:
+            if S[S_HAS_PSIHOLD] == 0.0:
+                S[S_PSIHOLD] = psi_m
+                S[S_HAS_PSIHOLD] = 1.0
+            psi_d = S[S_PSIHOLD]
+        align = max(0.0, math.cos(_ssa_c(psi_m - psi_d)))
+        psi_d, r_ff, u_d, u_dot_ff, h_d, hd_ff = psi_d, 0.0, _clip_c(vh * align, u_min, u_max), 0.0, S[S_HHOLD], hd
+    else:
+        n, e, d = ref[1], ref[2], ref[3]
+        dn, de = n - pn, e - pe
+        dist = _hypot_c(dn, de)
+        acc = G[G_ACC]
+        if S[S_ONSTATION] != 0.0 and dist > 2.0 * acc:
+            S[S_ONSTATION] = 0.0
+        elif S[S_ONSTATION] == 0.0 and (dist < acc or (
+                dist < 2.0 * acc and dn * vn_m + de * ve_m <= 0.0)):
+            S[S_ONSTATION] = 1.0
+            S[S_PSIHOLD] = psi_m
+            S[S_HAS_PSIHOLD] = 1.0
+        if S[S_ONSTATION] != 0.0:
+            psi_d = ref[4] if ref[7] != 0.0 else S[S_PSIHOLD]
+            r_ff, u_d, u_dot_ff, h_d, hd_ff = 0.0, 0.0, 0.0, -d, 0.0
+        else:
+            u_lim = u_max if ref[8] == 0.0 else min(u_max, ref[5])
+            bearing = math.atan2(de, dn)
+            align = max(0.0, math.cos(_ssa_c(psi_m - bearing))) ** 4.0
+            xs = min(G[G_XUU] * dist / G[G_M11], 30.0)
+            stop_u = G[G_DU] / G[G_XUU] * math.expm1(xs)
+            psi_d, r_ff, u_d, u_dot_ff, h_d, hd_ff = bearing, 0.0, min(u_lim, stop_u) * align, 0.0, -d, 0.0
+    # loops
+    e_psi = _ssa_c(psi_m - psi_d)
+    r_ref = _clip_c(r_ff - G[G_KPSI] * e_psi - G[G_KIPSI] * S[S_IPSI], -G[G_RMAX], G[G_RMAX])
+    a_r = G[G_KR] * (r_ref - r_m)
+    e_h = h_m - h_d
+    hd_ref = _clip_c(hd_ff - G[G_KH] * e_h - G[G_KIH] * S[S_IH], -climb_max, climb_max)
+    a_down = -G[G_KW] * (hd_ref - hdot_m)
+    e_u = u_m - u_d
+    a_u = u_dot_ff - G[G_KU] * e_u - G[G_KIU] * S[S_IU]
+    cth, sth = math.cos(theta_m), math.sin(theta_m)
+    a_z = (a_down + sth * a_u) / max(cth, 0.2)
+    X_d = G[G_M11] * a_u - o[_dyn.O_TAUP]
+    Z_d = G[G_M33] * a_z - o[_dyn.O_TAUP + 2]
+    N_d = G[G_M66] * a_r - o[_dyn.O_TAUP + 5]
+    # allocation (LowLevelController._allocate)
+    T_max = G[G_TMAX]
+    y_p = G[G_YP]
+    saturated = False
+    dT_yaw = min(abs(N_d) / (2.0 * y_p), G[G_YAWRES] * T_max)
+    T_sum_max = 2.0 * T_max - 2.0 * dT_yaw
+    T_req = _hypot_c(X_d, Z_d)
+    X_c, Z_c = X_d, Z_d
+    if T_req > T_sum_max:
+        saturated = True
+        Z_c = _clip_c(Z_d, -T_sum_max, T_sum_max)
+        X_c = math.copysign(math.sqrt(max(T_sum_max * T_sum_max - Z_c * Z_c, 0.0)), X_d)
+    mu_cmd = math.atan2(-Z_c, X_c)
+    mu_min, mu_max = G[G_MUMIN], G[G_MUMAX]
+    if mu_cmd < mu_min or mu_cmd > mu_max:
+        d_lo = abs(_ssa_c(mu_cmd - mu_min))
+        d_hi = abs(_ssa_c(mu_cmd - mu_max))
+        mu_cmd = mu_min if d_lo < d_hi else mu_max
+        saturated = True
+    T_sum = max(0.0, X_c * math.cos(mu_rad) - Z_c * math.sin(mu_rad))
+    T_sum = min(T_sum, 2.0 * T_max)
+    cmu = math.cos(mu_rad)
+    N_diff = 0.0
+    if abs(cmu) > 0.1:
+        lim = y_p * abs(cmu) * min(T_sum, 2.0 * T_max - T_sum)
+        N_diff = _clip_c(N_d, -lim, lim)
+    dT = N_diff / (2.0 * y_p * cmu) if N_diff != 0.0 else 0.0
+    Ts_req = (N_d - N_diff) / G[G_XS]
+    Ts = _clip_c(Ts_req, -G[G_TSMAX], G[G_TSMAX])
+    if Ts != Ts_req:
+        saturated = True
+    u_cmd[0] = T_sum / 2.0 + dT
+    u_cmd[1] = T_sum / 2.0 - dT
+    u_cmd[2] = mu_cmd
+    u_cmd[3] = Ts
+    if not saturated:
+        if abs(e_u) < G[G_BANDU]:
+            S[S_IU] += e_u * dt
+        if abs(e_h) < G[G_BANDH]:
+            S[S_IH] += e_h * dt
+        if abs(e_psi) < G[G_BANDPSI]:
+            S[S_IPSI] += e_psi * dt
+    return saturated
+
+
+@njit(**_JIT)
+def closed_loop_rk4(x: np.ndarray, ref: np.ndarray, S: np.ndarray, G: np.ndarray, o: np.ndarray,
+                    vw_ned: np.ndarray, tau_dist: np.ndarray, dt: float, u_cmd: np.ndarray,
+                    P: np.ndarray, MRB: np.ndarray, MA: np.ndarray, Minv: np.ndarray, DL: np.ndarray,
+                    strip_x: np.ndarray, strip_Ddx: np.ndarray):
+    """One closed-loop physics step: `compiled_update` from the observation `o` of x, then
+    physics.dynamics.rk4_step with the commands held. Returns (x after dt, saturated)."""
+    sat = compiled_update(ref, S, G, o, x[_dyn.IX_ACT + 2], dt, u_cmd)
+    xn = _dyn.rk4_step(x, u_cmd, vw_ned, tau_dist, dt, P, MRB, MA, Minv, DL, strip_x, strip_Ddx)
+    return xn, sat
