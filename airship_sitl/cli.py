@@ -246,7 +246,8 @@ def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus
             codec = MavlinkCodec(
                 args.id, 1, signing_key=key if ln in signed_links else None,
                 require_signed=params["MAV_SIGN_REQ"] >= 1, link_id=len(links), tlog=tlog)
-            link = UdpLink(ln, codec, (args.host, local), (args.host, remote) if remote else None)
+            link = UdpLink(ln, codec, (args.host, local), (args.host, remote) if remote else None,
+                           skip_dead=ln == "gcs")
             links.append(link)
             info[ln] = {"local": link.local_port, "remote": remote or None}
     except OSError as e:

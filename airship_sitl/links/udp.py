@@ -13,11 +13,14 @@ Batching: `send_batch` packs the frames of one tick into as few datagrams as fit
 `MAX_DATAGRAM_BYTES` (MAVLink over UDP allows several frames per datagram; pymavlink, MAVProxy,
 MAVSDK and QGroundControl parse them all) and sends each datagram once per target.
 
-No listener: with IP_RECVERR (Linux) the kernel reports the ICMP port-unreachable a datagram to a
-closed loopback port causes, with the destination. Such a target gets at most one datagram per
-`DEAD_PROBE_S` wall seconds (a probe) until a probe draws no error or a datagram arrives from it,
-so a ground station started later sees the vehicle within about a second. Every frame is still
-encoded and written to the .tlog as if sent.
+No listener (links made with `skip_dead`, the GCS link: its clients are people's ground stations,
+outside the simulated flight): with IP_RECVERR (Linux) the kernel reports the ICMP
+port-unreachable a datagram to a closed loopback port causes, with the destination. Such a target
+gets at most one datagram per `DEAD_PROBE_S` wall seconds (a probe) until a probe draws no error
+or a datagram arrives from it, so a ground station started later sees the vehicle within about a
+second. Every frame is still encoded and written to the .tlog as if sent. The API and companion
+links always send: their clients (formation module, launcher) are part of a lockstep flight, and
+a second of wall time without telemetry would be many seconds of sim time and change the flight.
 """
 
 from __future__ import annotations
@@ -193,6 +196,8 @@ class UdpLink:
     local: tuple[str, int]
     remote: Optional[tuple[str, int]] = None
     peer_timeout_s: float = 15.0
+    skip_dead: bool = False
+    """Skip (probe at 1 Hz wall) targets that refused the last datagram; see the module docstring."""
     sock: socket.socket = field(init=False)
     peers: dict[tuple[str, int], float] = field(init=False, default_factory=dict)
 
@@ -203,11 +208,13 @@ class UdpLink:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 0)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
-        try:
-            self.sock.setsockopt(socket.IPPROTO_IP, _IP_RECVERR, 1)
-            self._recverr = True
-        except OSError:  # not Linux: every target is always sent to
-            self._recverr = False
+        self._recverr = False
+        if self.skip_dead:
+            try:
+                self.sock.setsockopt(socket.IPPROTO_IP, _IP_RECVERR, 1)
+                self._recverr = True
+            except OSError:  # not Linux: every target is always sent to
+                pass
         self.sock.bind(self.local)
         self.sock.setblocking(False)
 

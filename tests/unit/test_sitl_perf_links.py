@@ -1,6 +1,6 @@
 """Batched telemetry sends: per-link frames packed from a shared payload are the bytes pymavlink
-would make, several frames per datagram reach a real pymavlink client, and a target with no
-listener is skipped (but probed, and tlogged) until someone listens."""
+would make, several frames per datagram reach a real pymavlink client, and on a `skip_dead` link
+(GCS) a target with no listener is skipped (but probed, and tlogged) until someone listens."""
 
 from __future__ import annotations
 
@@ -29,19 +29,20 @@ def _msgs() -> list:
 
 
 def test_frames_from_a_shared_payload_are_byte_identical_to_pymavlink() -> None:
-    payloads: dict = {}
+    payloads: dict = {}          # keyed by id(msg): only valid while the messages live
+    msgs = _msgs()
     first, second = MavlinkCodec(3), MavlinkCodec(3)
     second.mav.seq = 200
-    for m in _msgs():
+    for m in msgs:
         a = first.encode(m, payloads)
         b = second.encode(m, payloads)           # header and CRC only: payload from the cache
         ref = mav.MAVLink(None, srcSystem=3, srcComponent=1)
         ref.seq = (second.mav.seq - 1) % 256
         assert b == bytes(m.pack(ref))
         assert a[10:] != b"" and a[4] != b[4]    # each link its own sequence number
-    assert len(payloads) == len(_msgs())
-    assert [m.get_type() for m in MavlinkCodec(9).decode(b"".join(second.encode(m, payloads) for m in _msgs()))] == [
-        m.get_type() for m in _msgs()]
+    assert len(payloads) == len(msgs)
+    assert [m.get_type() for m in MavlinkCodec(9).decode(b"".join(second.encode(m, payloads) for m in msgs))] == [
+        m.get_type() for m in msgs]
 
 
 def test_a_batch_is_few_datagrams_and_a_pymavlink_client_reads_every_frame() -> None:
@@ -95,15 +96,18 @@ def test_a_target_without_listener_is_probed_and_found_once_it_listens(tmp_path,
     port = probe.getsockname()[1]
     probe.close()                                    # a free port nobody listens on
     tlog = TlogWriter(tmp_path / "gcs.tlog")
-    link = UdpLink("gcs", MavlinkCodec(3, tlog=tlog), ("127.0.0.1", 0), ("127.0.0.1", port))
+    link = UdpLink("gcs", MavlinkCodec(3, tlog=tlog), ("127.0.0.1", 0), ("127.0.0.1", port), skip_dead=True)
+    always = UdpLink("companion", MavlinkCodec(3), ("127.0.0.1", 0), ("127.0.0.1", port))
     try:
         for _ in range(20):
+            always.send_batch(_msgs()[:2], {})
             link.send_batch(_msgs()[:2], {})
             time.sleep(0.005)
         c = link.codec.counters
         assert ("127.0.0.1", port) in link.dead
         assert c.tx_skipped >= 15 and c.tx_datagrams <= 3   # the first datagram and probes only
         assert c.tx_errors == 0
+        assert always.codec.counters.tx_datagrams == 20 and not always.dead   # part of the flight: always sent
         gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # a ground station starts
         gcs.bind(("127.0.0.1", port))
         gcs.settimeout(0.05)
@@ -122,4 +126,5 @@ def test_a_target_without_listener_is_probed_and_found_once_it_listens(tmp_path,
         gcs.close()
     finally:
         link.close()
+        always.close()
     assert tlog.frames == link.codec.counters.tx_frames      # skipped frames are still recorded
