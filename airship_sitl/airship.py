@@ -25,6 +25,14 @@ from airship_sitl.physics.params import AirshipModel, load_airship_model
 from airship_sitl.vehicle_api import ActuatorState, AirshipLimits, VehicleState
 
 
+def _frozen(cls, **fields):
+    """An instance of the frozen dataclass `cls` (no __post_init__) with `fields`, without its
+    __init__'s object.__setattr__ per field (a third of the Python cost of a physics step)."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
+
+
 _ZERO3 = np.zeros(3)
 _ZERO6 = np.zeros(6)
 _ZERO3.setflags(write=False)
@@ -84,17 +92,22 @@ class Airship:
         return np.asarray(self.wind.wind_ned(p, t), dtype=float)
 
     def _observe(self, v_ned_prev: np.ndarray, dt: float) -> None:
-        o = dyn.observe(self.x, self._wind_now, v_ned_prev, dt, *self._obs_args)
+        self._publish(dyn.observe(self.x, self._wind_now, v_ned_prev, dt, *self._obs_args))
+
+    def _publish(self, o: np.ndarray) -> None:
+        """Make observation vector `o` of the current x the published (read-only) state."""
         o.setflags(write=False)
         self._obs = o
         act = self.x[dyn.IX_ACT:dyn.IX_ACT + 4].tolist()
-        self._state = VehicleState(
+        self._state = _frozen(
+            VehicleState,
             t_s=self.t_s, p_ned_m=o[dyn.O_P:dyn.O_P + 3], v_ned_mps=o[dyn.O_V:dyn.O_V + 3],
             a_ned_mps2=o[dyn.O_A:dyn.O_A + 3], q_ned_body=o[dyn.O_Q:dyn.O_Q + 4],
             rpy_rad=o[dyn.O_RPY:dyn.O_RPY + 3], v_body_mps=o[dyn.O_VB:dyn.O_VB + 3],
             omega_body_radps=o[dyn.O_W:dyn.O_W + 3], wind_ned_mps=o[dyn.O_WIND:dyn.O_WIND + 3],
             airspeed_mps=float(o[dyn.O_AIRSPEED]),
-            actuators=ActuatorState(act[0], act[1], act[2], act[3], self._saturated))
+            actuators=_frozen(ActuatorState, T_port_n=act[0], T_stbd_n=act[1], mu_rad=act[2],
+                              T_stern_n=act[3], saturated=self._saturated))
 
     @property
     def state(self) -> VehicleState:
@@ -116,6 +129,13 @@ class Airship:
         one compiled call."""
         ll.encode_reference(reference, self._ref)
         tau_d = self._tau_disturbance()
+        if self.wind is None:  # calm air: the observation in the same compiled call
+            self.x, o, self._saturated = ll.closed_loop_step_calm(
+                self.x, self._ref, self._loop, self._gains, self._obs, tau_d, self.dt_s, self._u_cmd,
+                *self._args)
+            self.t_s += self.dt_s
+            self._publish(o)
+            return self._state
         v_before = self._obs[dyn.O_V:dyn.O_V + 3]
         self.x, self._saturated = ll.closed_loop_rk4(
             self.x, self._ref, self._loop, self._gains, self._obs, self._wind_now, tau_d, self.dt_s,

@@ -543,3 +543,18 @@ def closed_loop_rk4(x: np.ndarray, ref: np.ndarray, S: np.ndarray, G: np.ndarray
     sat = compiled_update(ref, S, G, o, x[_dyn.IX_ACT + 2], dt, u_cmd)
     xn = _dyn.rk4_step(x, u_cmd, vw_ned, tau_dist, dt, P, MRB, MA, Minv, DL, strip_x, strip_Ddx)
     return xn, sat
+
+
+@njit(**_JIT)
+def closed_loop_step_calm(x: np.ndarray, ref: np.ndarray, S: np.ndarray, G: np.ndarray, o: np.ndarray,
+                          tau_dist: np.ndarray, dt: float, u_cmd: np.ndarray, P: np.ndarray,
+                          MRB: np.ndarray, MA: np.ndarray, Minv: np.ndarray, DL: np.ndarray,
+                          strip_x: np.ndarray, strip_Ddx: np.ndarray):
+    """`closed_loop_rk4` in calm air (wind 0) followed by physics.dynamics.observe of the new
+    state: returns (x after dt, its observation vector, saturated)."""
+    vw = np.zeros(3)
+    sat = compiled_update(ref, S, G, o, x[_dyn.IX_ACT + 2], dt, u_cmd)
+    xn = _dyn.rk4_step(x, u_cmd, vw, tau_dist, dt, P, MRB, MA, Minv, DL, strip_x, strip_Ddx)
+    v_prev = o[_dyn.O_V:_dyn.O_V + 3]
+    on = _dyn.observe(xn, vw, v_prev, dt, P, MRB, MA, DL, strip_x, strip_Ddx)
+    return xn, on, sat
