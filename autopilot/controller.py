@@ -177,12 +177,15 @@ class Target:
 class Obstacle:
     """A round obstacle (radius_m, m) given either by its centre p_ned_m (m, NED) or as seen by a
     sensor: bearing_rad relative to the own heading (rad, clockwise = to the right) and horizontal
-    distance_m (m) to its centre. Use the classmethods ``at`` and ``seen``."""
+    distance_m (m) to its centre. Use the classmethods ``at`` and ``seen``. closing_mps: how fast
+    its range shrinks (m/s, positive = approaching; autopilot.proximity measures it), None =
+    unknown, taken as static (heading.approach_weight)."""
 
     radius_m: float
     p_ned_m: tuple[float, float, float] | None = None
     bearing_rad: float | None = None
     distance_m: float | None = None
+    closing_mps: float | None = None
 
     def __post_init__(self) -> None:
         r = _finite("Obstacle.radius_m", self.radius_m)
@@ -207,6 +210,10 @@ class Obstacle:
             if d < 0.0:
                 raise ParameterError("Obstacle.distance_m", f"{d} < 0")
             object.__setattr__(self, "distance_m", d)
+        if self.closing_mps is not None:
+            object.__setattr__(
+                self, "closing_mps", _finite("Obstacle.closing_mps", self.closing_mps)
+            )
 
     @classmethod
     def at(cls, p_ned_m: Sequence[float], radius_m: float) -> Obstacle:
@@ -214,9 +221,21 @@ class Obstacle:
         return cls(radius_m=radius_m, p_ned_m=tuple(p_ned_m))  # type: ignore[arg-type]
 
     @classmethod
-    def seen(cls, bearing_rad: float, distance_m: float, radius_m: float) -> Obstacle:
-        """Obstacle seen at bearing_rad from the own heading (rad, clockwise) and distance_m (m)."""
-        return cls(radius_m=radius_m, bearing_rad=bearing_rad, distance_m=distance_m)
+    def seen(
+        cls,
+        bearing_rad: float,
+        distance_m: float,
+        radius_m: float,
+        closing_mps: float | None = None,
+    ) -> Obstacle:
+        """Obstacle seen at bearing_rad from the own heading (rad, clockwise) and distance_m (m),
+        closing at closing_mps (m/s) if known."""
+        return cls(
+            radius_m=radius_m,
+            bearing_rad=bearing_rad,
+            distance_m=distance_m,
+            closing_mps=closing_mps,
+        )
 
     def direction_and_distance(self, own: OwnState) -> tuple[float, float]:
         """(psi_obs, d_centre): world direction (rad, NED) and horizontal distance (m) to the centre."""
@@ -289,6 +308,13 @@ class ControllerParams:
         the leader's yaw rate jitter by ~0.003 rad/s); the filtered rate feeds the turn terms.
     bearing_gain: column / oblique followers steer by (1 + bearing_gain) times their bearing
         error (heading.stiffened_bearing); 0 = eq. 17/19-24 alone.
+    bearing_ref_m: formation distance (m) beyond which the stiffening grows with l_d so the
+        sideways loop keeps the rate (1 + bearing_gain) v / bearing_ref_m (heading.bearing_stiffness).
+    approach_always_m, approach_ignore_mps, approach_full_mps: an obstacle with a measured closing
+        speed (Obstacle.closing_mps) repels fully within approach_always_m (m) of clearance, and
+        beyond it in proportion to how fast it approaches: not below approach_ignore_mps, fully
+        above approach_full_mps (m/s) (heading.approach_weight); formation mates flying alongside
+        do not push the follower off its place.
     place_sigma: width of heading.place_proximity (rad of bearing error, and fraction of l_d of
         distance error): the turn terms and bearing_gain act near the formation place only.
     wind_tau_s: time constant (s) of the low-pass on the wind estimate (OwnState.wind_ne_mps);
@@ -328,6 +354,10 @@ class ControllerParams:
     anticipation_s: float = 4.0
     leader_rate_tau_s: float = 5.0
     bearing_gain: float = 1.0
+    bearing_ref_m: float = 30.0
+    approach_always_m: float = 20.0
+    approach_ignore_mps: float = 0.2
+    approach_full_mps: float = 0.6
     place_sigma: float = 0.35
     wind_tau_s: float = 10.0
 
@@ -382,6 +412,12 @@ class ControllerParams:
                 "k_v",
                 f"line speed v_cruise (1 + K_v) = {self.v_cruise_mps * (1 + self.k_v):.6g} "
                 f"exceeds v_max_mps = {self.v_max_mps} (need K_v <= v_max/v_cruise - 1)",
+            )
+        if self.approach_full_mps <= self.approach_ignore_mps:
+            raise ParameterError(
+                "approach_full_mps",
+                f"{self.approach_full_mps} must exceed approach_ignore_mps = "
+                f"{self.approach_ignore_mps}",
             )
         if self.heading_leash_rad > math.pi:
             raise ParameterError("heading_leash_rad", f"{self.heading_leash_rad} > pi")
@@ -594,8 +630,15 @@ class FormationController:
             rep = hd.obstacle_repeller(
                 psi_obs, d_c, obstacle.radius_m, r_eff, p.beta1, p.beta2_m, p.obstacle_range_m
             )
-            if rep.lambda_obs > 0.0:
-                reps.append(rep)
+            w = hd.approach_weight(
+                obstacle.closing_mps,
+                rep.d_m,
+                p.approach_always_m,
+                p.approach_ignore_mps,
+                p.approach_full_mps,
+            )
+            if rep.lambda_obs * w > 0.0:
+                reps.append(rep._replace(lambda_obs=rep.lambda_obs * w))
         if isinstance(leader_or_target, LeaderState):
             l = hd.horizontal_distance(own.p_ned_m, leader_or_target.p_ned_m)
             gamma = hd.bearing(own.p_ned_m, leader_or_target.p_ned_m)
@@ -652,10 +695,11 @@ class FormationController:
                     r_j,
                     row.l_d_m,
                     row.dgamma_d_rad,
-                    self._wind_ne_mps or (0.0, 0.0),
+                    self._wind_ne_mps,
                 )
+                k_gamma = hd.bearing_stiffness(p.bearing_gain, row.l_d_m, p.bearing_ref_m)
                 gamma_a = hd.stiffened_bearing(
-                    gamma_a, leader.psi_rad, row.dgamma_d_rad, near * p.bearing_gain
+                    gamma_a, leader.psi_rad, row.dgamma_d_rad, near * k_gamma
                 )
             gamma_a += delta
             rate = hd.f_formation(

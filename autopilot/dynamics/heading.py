@@ -120,6 +120,32 @@ def obstacle_repeller(
     return Repeller(psi_obs, lam, sigma, d_m)
 
 
+def approach_weight(
+    closing_mps: float | None,
+    d_m: float,
+    d_always_m: float,
+    v_ignore_mps: float,
+    v_full_mps: float,
+) -> float:
+    """Weight in [0, 1] of an obstacle's repeller by how fast it comes closer; not in the paper.
+
+    closing_mps: rate (m/s) at which the clearance shrinks (positive = approaching), None when
+    unknown (then 1: the paper's static obstacle). d_m: clearance (m). Full weight within
+    d_always_m of the surface, whatever the motion; beyond it 0 below v_ignore_mps of closing
+    speed, 1 above v_full_mps, linear between. The paper's repellers assume static obstacles;
+    airships of the own formation fly alongside at constant range, and their repellers' Gaussian
+    tails pushed column followers 3 deg off their places (paper_fig6, measured: 6.1 deg with the
+    mates as static repellers, 3.8 deg without). A fixed obstacle ahead closes at the own speed and
+    keeps its full repeller."""
+    if closing_mps is None or d_m < d_always_m:
+        return 1.0
+    if closing_mps <= v_ignore_mps:
+        return 0.0
+    if closing_mps >= v_full_mps:
+        return 1.0
+    return (closing_mps - v_ignore_mps) / (v_full_mps - v_ignore_mps)
+
+
 def f_obs_sum(psi: float, repellers: Iterable[Repeller]) -> float:
     """Sum of the obstacle repellers at psi (IECON'98 eq. 7), rad/s."""
     return sum(f_obs(psi, r.psi_obs, r.lambda_obs, r.sigma) for r in repellers)
@@ -188,18 +214,26 @@ def place_heading_offset(
     r_j_radps: float,
     l_d_m: float,
     dgamma_d: float,
-    wind_ne_mps: tuple[float, float] = (0.0, 0.0),
+    wind_ne_mps: tuple[float, float] | None = None,
 ) -> float:
     """Heading offset delta (rad) from the leader's heading psi_j that moves the follower with its
     formation place; not in the paper. The place p_j + d, d = -l_d (cos(psi_j - dgamma_d),
     sin(psi_j - dgamma_d)), of a formation turning with its leader (yaw rate r_j, clockwise
     positive) moves over ground at V = v_j + r_j x d, r_j x d = r_j (-d_e, d_n). An airship
-    flies its air velocity along its heading, so with the wind W the follower must head along
-    V - W while the leader heads along v_j - W:
+    flies its air velocity along its heading, so with the wind W (the follower's own estimate)
+    the follower must head along V - W:
 
-        delta = wrap( atan2(V - W) - atan2(v_j - W) ),   |delta| <= pi/4.
+        delta = wrap( atan2(V - W) - psi_j ),   |delta| <= pi/4.
 
-    Straight flight: 0, in any wind. A column behind a leader turning right in calm air:
+    Straight flight in a uniform wind: 0 (the leader's air velocity v_j - W lies along psi_j).
+    Where the wind differs between the two (turbulence 60 m apart) or the leader side-slips,
+    delta is the leader's drift seen with the follower's wind, so the follower matches its
+    leader's ground velocity instead of its heading: measured against atan2(v_j - W), the first
+    form of this term, a 60 m oblique follower in paper_fig8 reached 6.0 deg of bearing error
+    while its leader drifted 10 deg off its heading in a gust, and 3.7 deg with psi_j. Without a
+    wind estimate (wind_ne_mps None) the leader's drift cannot be told from a wind the follower
+    shares, so the reference stays atan2(v_j) (W = 0 in the first form): only the turn is fed
+    forward. A column behind a leader turning right in calm air:
     -atan(r_j l_d / v_j), the place swings to the leader's left; a line: 0, its place only moves
     faster or slower (speed.turn_speed_feedforward). Added to the column and oblique attractors it
     removes the pursuit lag r_j l_d / (2 v_j) of eq. 17 in turns, and with W the bias of turning
@@ -207,12 +241,14 @@ def place_heading_offset(
     estimate is known. Faded out below |v_j - W| = 0.5 m/s, where that course means nothing."""
     dn = -l_d_m * math.cos(psi_j - dgamma_d)
     de = -l_d_m * math.sin(psi_j - dgamma_d)
-    an = v_j_ned_mps[0] - wind_ne_mps[0]
-    ae = v_j_ned_mps[1] - wind_ne_mps[1]
+    w_n, w_e = (0.0, 0.0) if wind_ne_mps is None else wind_ne_mps
+    an = v_j_ned_mps[0] - w_n
+    ae = v_j_ned_mps[1] - w_e
     v_air = math.hypot(an, ae)
     if v_air <= 0.0:
         return 0.0
-    delta = wrap(math.atan2(ae + r_j_radps * dn, an - r_j_radps * de) - math.atan2(ae, an))
+    reference = math.atan2(ae, an) if wind_ne_mps is None else psi_j
+    delta = wrap(math.atan2(ae + r_j_radps * dn, an - r_j_radps * de) - reference)
     delta *= min(1.0, v_air / 0.5)
     return max(-math.pi / 4.0, min(math.pi / 4.0, delta))
 
@@ -224,6 +260,17 @@ def stiffened_bearing(gamma: float, psi_j: float, dgamma_d: float, k_gamma: floa
     (k_gamma = 0) turns the follower by the bearing error itself, which moves it back sideways only
     at the rate v / l_d (0.08 1/s at 2.5 m/s and 30 m): too slow against turbulence."""
     return gamma + k_gamma * wrap(gamma - (psi_j - dgamma_d))
+
+
+def bearing_stiffness(k_gamma: float, l_d_m: float, l_ref_m: float) -> float:
+    """Stiffening factor (dimensionless) for stiffened_bearing at formation distance l_d_m (m); not
+    in the paper: (1 + k_gamma) max(1, l_d / l_ref) - 1. A bearing error e_b puts the follower
+    l_d e_b sideways and, steered by (1 + k) e_b, it comes back at (1 + k) e_b v, so the sideways
+    loop runs at (1 + k) v / l_d: half as fast at 60 m as at 30 m, and a turbulence-driven drift
+    that a 30 m follower holds within 3 deg takes a 60 m one to 7 deg (paper_fig8). Growing the
+    factor with l_d beyond l_ref keeps the loop's rate (1 + k_gamma) v / l_ref, which the heading
+    loop was tuned for; up to l_ref it is k_gamma unchanged."""
+    return (1.0 + k_gamma) * max(1.0, l_d_m / l_ref_m) - 1.0
 
 
 def place_proximity(

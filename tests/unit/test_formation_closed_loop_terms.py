@@ -10,6 +10,7 @@ import pytest
 from autopilot.dynamics.heading import (
     anticipated_geometry,
     bearing,
+    bearing_stiffness,
     horizontal_distance,
     place_heading_offset,
     place_proximity,
@@ -61,10 +62,25 @@ def test_a_rigid_turn_at_the_leaders_yaw_rate_is_not_anticipated(dgamma_deg: flo
 @pytest.mark.parametrize("dgamma_deg", [0.0, 30.0, -45.0, 90.0, -90.0])
 def test_straight_flight_needs_no_heading_offset_even_in_a_crosswind(dgamma_deg: float) -> None:
     psi_j = 0.4
-    crab = math.radians(8.0)  # ground velocity 8 deg off the heading
-    v_j = (2.5 * math.cos(psi_j + crab), 2.5 * math.sin(psi_j + crab), 0.0)
-    delta = place_heading_offset(psi_j, v_j, 0.0, 30.0, math.radians(dgamma_deg))
-    assert delta == pytest.approx(0.0)
+    wind = (0.3, -0.5)  # the same wind at both airships, known to the follower
+    v_j = (2.5 * math.cos(psi_j) + wind[0], 2.5 * math.sin(psi_j) + wind[1], 0.0)
+    delta = place_heading_offset(psi_j, v_j, 0.0, 30.0, math.radians(dgamma_deg), wind)
+    assert delta == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("dgamma_deg", [0.0, 45.0, -90.0])
+def test_a_leader_drifting_in_a_gust_the_follower_does_not_feel_is_matched(
+    dgamma_deg: float,
+) -> None:
+    psi_j = 0.4
+    drift = math.radians(8.0)  # the leader's ground velocity 8 deg off its heading, calm here
+    v_j = (2.5 * math.cos(psi_j + drift), 2.5 * math.sin(psi_j + drift), 0.0)
+    delta = place_heading_offset(psi_j, v_j, 0.0, 30.0, math.radians(dgamma_deg), (0.0, 0.0))
+    assert delta == pytest.approx(drift)
+    # without a wind estimate the drift may be a shared wind: only the turn is fed forward
+    assert place_heading_offset(psi_j, v_j, 0.0, 30.0, math.radians(dgamma_deg)) == pytest.approx(
+        0.0, abs=1e-12
+    )
 
 
 def test_the_column_place_swings_to_the_outside_of_a_turn_by_atan_r_l_over_v() -> None:
@@ -130,3 +146,14 @@ def test_in_wind_the_offset_heading_moves_the_follower_with_its_turning_place(
     v_follower = (air * math.cos(psi_j + delta) + wind[0], air * math.sin(psi_j + delta) + wind[1])
     assert v_follower == pytest.approx(v_place, abs=1e-9)
     assert delta != pytest.approx(place_heading_offset(psi_j, v_j, r, l_d, g), abs=1e-3)
+
+
+def test_the_bearing_stiffness_keeps_the_sideways_rate_beyond_the_reference_distance() -> None:
+    k, l_ref, v = 1.0, 30.0, 2.5
+    assert bearing_stiffness(k, 20.0, l_ref) == pytest.approx(k)
+    assert bearing_stiffness(k, 30.0, l_ref) == pytest.approx(k)
+    for l_d in (45.0, 60.0, 120.0):
+        # sideways loop rate (1 + k_eff) v / l_d equals that of the reference distance
+        assert (1.0 + bearing_stiffness(k, l_d, l_ref)) * v / l_d == pytest.approx(
+            (1.0 + k) * v / l_ref
+        )
