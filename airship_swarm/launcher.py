@@ -104,8 +104,12 @@ class Swarm:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
-    def start(self, timeout_s: float = 60.0) -> None:
+    def start(self, timeout_s: float = 60.0, hold_at_s: Optional[float] = None) -> None:
+        """Start the router, the master and every child; the clock then runs freely, or, with
+        hold_at_s (sim s), runs to hold_at_s and holds there until run_until / run_free."""
         o = self.opts
+        if hold_at_s is not None:
+            self._pause_at = float(hold_at_s)
         o.run_dir.mkdir(parents=True, exist_ok=True)
         (o.run_dir / "logs").mkdir(exist_ok=True)
         session = self._stack.enter_context(open_router(router_config(self.endpoint, lease_ms=self.scenario.lease_ms)))

@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
@@ -29,6 +30,7 @@ from ground_station.mission_files import MissionItem
 
 log = logging.getLogger(__name__)
 
+SET_STEP_S = 0.1           # sim s the clock is stepped at a time while the formation set is acknowledged
 START_AT_S = 5.0          # sim s: the formation modules have the set and stream setpoints
 AFTER_COMPLETE_S = 60.0   # sim s flown after MISSION_STATE_COMPLETE: the lead creeps to its stop point (tau ~ 40 s)
 
@@ -62,24 +64,44 @@ def arm_and_start(clients: dict[int, VehicleClient], lead_id: int) -> None:
     clients[lead_id].start_mission()
 
 
-def start_flight(swarm: Swarm) -> dict[int, VehicleClient]:
-    """Step 2 on a started swarm: formation set over Zenoh (every airship acknowledges), then,
-    with the clock held at START_AT_S, the lead's mission over MAVLink and arm_and_start. Returns
-    the open ground-station clients, one per airship (the caller closes them)."""
-    sc, o = swarm.scenario, swarm.opts
+def acknowledge_formation_set(swarm: Swarm, fset: FormationSet, airship_ids, timeout_s: float = 30.0):
+    """Upload a formation set and collect the acknowledgements, stepping the clock SET_STEP_S at a
+    time meanwhile (the modules take and acknowledge a set on their ticks); the clock is left held.
+    Returns the ground station's UploadResult."""
     assert swarm.bus is not None
-    res = upload_formation_set(swarm.bus, formation_set_of(sc), sc.airship_ids, timeout_s=30.0)
-    if not res.ok:
-        raise GcsError(f"formation set not accepted: rejected {res.rejected}, no answer from {list(res.missing)}")
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        upload = pool.submit(upload_formation_set, swarm.bus, fset, list(airship_ids), timeout_s=timeout_s)
+        while not upload.done():
+            swarm.run_until(swarm.sim_time() + SET_STEP_S)
+        return upload.result()
+
+
+def start_flight(swarm: Swarm) -> dict[int, VehicleClient]:
+    """Step 2 on a swarm started with hold_at_s=0: formation set over Zenoh (every airship
+    acknowledges), then, with the clock held at START_AT_S, the lead's mission over MAVLink and
+    arm_and_start. Returns the open ground-station clients, one per airship (the caller closes
+    them)."""
+    sc, o = swarm.scenario, swarm.opts
     clients: dict[int, VehicleClient] = {}
     try:
+        # Every ground-station step happens with the clock held or stepped by the ground station
+        # (the vehicles keep answering), so however long a step takes in wall time the flight
+        # starts at START_AT_S and the same seed gives the same flight. (Run freely from launch,
+        # the clock at --speedup max ran 13 sim s per wall second of this setup: the mission
+        # started anywhere between 5 and 33 s, depending on the machine's load.) When the
+        # modules take the set does not shape the flight: they are disarmed, their dynamics reset.
         for a in sc.airships:
             url = f"udpin:127.0.0.1:{default_ports(a.id, o.port_offset).api_remote}"
             clients[a.id] = VehicleClient(url, a.id)
-        # Every ground-station step happens at one sim time, with the clock held (the vehicles
-        # keep answering): however long the steps take in wall time, the flight starts at
-        # START_AT_S and the same seed gives the same flight.
-        swarm.run_until(max(swarm.sim_time(), START_AT_S))
+        res = acknowledge_formation_set(swarm, formation_set_of(sc), sc.airship_ids)
+        if not res.ok:
+            raise GcsError(f"formation set not accepted: rejected {res.rejected}, no answer from {list(res.missing)}")
+        t_start = START_AT_S
+        if swarm.sim_time() > START_AT_S:
+            t_start = swarm.sim_time()
+            log.warning("the clock is at %.1f s, past the start time %.1f s (start the swarm with "
+                        "hold_at_s=0 for a reproducible start)", swarm.sim_time(), START_AT_S)
+        swarm.run_until(t_start)
         clients[sc.lead_id].upload_mission(mission_items_of(sc))
         arm_and_start(clients, sc.lead_id)
         swarm.run_free()
@@ -139,7 +161,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, speedup: Optional[float], se
     opts = SwarmOptions(speedup=speedup, run_dir=out_dir, tlog_dir=tlogs, port_offset=port_offset, seed=seed)
     progress = None if quiet else _progress_printer()
     with Swarm(scenario, opts) as swarm:
-        swarm.start()
+        swarm.start(hold_at_s=0.0)
         result = fly(swarm, progress)
     report = build_report(scenario, tlogs, out_dir)
     result.passed = bool(report.passed)

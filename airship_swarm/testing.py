@@ -26,11 +26,12 @@ from airship_common.tlog import FlightLog, read_flight_log
 from airship_sitl.links.ports import default_ports
 from airship_swarm.launcher import Swarm, SwarmOptions
 from airship_swarm.report.analysis import formation_errors as report_formation_errors
-from airship_swarm.run import arm_and_start, formation_set_of, mission_items_of
+from airship_swarm.run import (START_AT_S, acknowledge_formation_set, arm_and_start, formation_set_of,
+                               mission_items_of)
 from airship_swarm.scenario import Scenario, load_scenario
 from autopilot.formation import FormationRow
 from autopilot.formation_set import FormationSet
-from ground_station.formations import UploadResult, upload_formation_set
+from ground_station.formations import UploadResult
 from ground_station.mavlink_client import VehicleClient
 
 TLOG_FLUSH_WALL_S = 1.3   # the SITL flushes its .tlog at least every second of wall time
@@ -76,7 +77,7 @@ class Flight:
     # -- lifecycle --------------------------------------------------------------------------
 
     def launch(self) -> "Flight":
-        self.swarm.start()
+        self.swarm.start(hold_at_s=0.0)
         return self
 
     def close(self) -> None:
@@ -99,7 +100,7 @@ class Flight:
                           ids: Optional[Iterable[int]] = None) -> UploadResult:
         fset = fset or formation_set_of(self.scenario)
         assert self.swarm.bus is not None
-        res = upload_formation_set(self.swarm.bus, fset, ids or self.scenario.airship_ids, timeout_s=30.0)
+        res = acknowledge_formation_set(self.swarm, fset, ids or self.scenario.airship_ids)
         if expect_ok:
             assert res.ok, f"formation set not accepted: rejected {res.rejected}, silent {res.missing}"
             self.fset = fset
@@ -109,7 +110,9 @@ class Flight:
         self.client(self.scenario.lead_id).upload_mission(mission_items_of(self.scenario))
 
     def start(self) -> None:
-        """Arm every airship, followers to OFFBOARD, the lead to MISSION and start it."""
+        """At START_AT_S of sim time (or now, if later): arm every airship, followers to OFFBOARD,
+        the lead to MISSION and start it, with the clock held (same seed, same flight)."""
+        self.swarm.run_until(max(self.t_s, START_AT_S))
         arm_and_start({a.id: self.client(a.id) for a in self.scenario.airships}, self.scenario.lead_id)
 
     # -- time ---------------------------------------------------------------------------------

@@ -120,7 +120,7 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
     wall0 = time.monotonic()
     opts = SwarmOptions(speedup=None, run_dir=out_dir, tlog_dir=tlogs, port_offset=port_offset)
     with Swarm(sc, opts) as swarm:
-        swarm.start()
+        swarm.start(hold_at_s=0.0)
         wall_started = time.monotonic()
         started = sample_swarm(swarm)
         result = fly(swarm)
