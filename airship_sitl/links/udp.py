@@ -16,9 +16,9 @@ MAVSDK and QGroundControl parse them all) and sends each datagram once per targe
 No listener (links made with `skip_dead`, the GCS link: its clients are people's ground stations,
 outside the simulated flight): with IP_RECVERR (Linux) the kernel reports the ICMP
 port-unreachable a datagram to a closed loopback port causes, with the destination. Such a target
-gets at most one datagram per `DEAD_PROBE_S` wall seconds (a probe) until a probe draws no error
-or a datagram arrives from it, so a ground station started later sees the vehicle within about a
-second. Every frame is still encoded and written to the .tlog as if sent. The API and companion
+is sent only batches holding a HEARTBEAT (1 Hz wall), or one batch after `DEAD_PROBE_S` wall
+seconds without one (probes), until a probe draws no error or a datagram arrives from it: a
+ground station started later gets the vehicle's next heartbeat as it would have without this. Every frame is still encoded and written to the .tlog as if sent. The API and companion
 links always send: their clients (formation module, launcher) are part of a lockstep flight, and
 a second of wall time without telemetry would be many seconds of sim time and change the flight.
 """
@@ -48,7 +48,8 @@ except ImportError:  # pymavlink's own (slower) X.25 CRC
 SIGNING_EPOCH_S = 1420070400  # 2015-01-01T00:00:00Z
 UNSIGNED_ALLOWED = {mav.MAVLINK_MSG_ID_RADIO_STATUS}
 MAX_DATAGRAM_BYTES = 1400   # below the Ethernet MTU and MAVSDK's 2 kB receive buffer
-DEAD_PROBE_S = 1.0          # wall s between datagrams to a target that refused the last one
+DEAD_PROBE_S = 1.0          # wall s: longest gap between probes of a target that refused a datagram
+_HEARTBEAT_ID = mav.MAVLINK_MSG_ID_HEARTBEAT
 _HDR_V2 = struct.Struct("<BBBBBBBHB")
 _CRC = struct.Struct("<H")
 _IP_RECVERR = getattr(socket, "IP_RECVERR", 11)
@@ -272,7 +273,7 @@ class UdpLink:
 
     def send(self, msg: Any) -> None:
         """Encode and send one message (one datagram)."""
-        self._send_datagrams([self.codec.encode(msg)])
+        self._send_datagrams([self.codec.encode(msg)], msg.get_msgId() == _HEARTBEAT_ID)
 
     def send_batch(self, msgs: Sequence[Any], payloads: Optional[dict] = None) -> None:
         """Encode `msgs` in order and send them in as few datagrams as fit MAX_DATAGRAM_BYTES.
@@ -292,16 +293,17 @@ class UdpLink:
             cur.append(f)
             size += len(f)
         grams.append(b"".join(cur))
-        self._send_datagrams(grams)
+        heartbeat = self._recverr and any(m.get_msgId() == _HEARTBEAT_ID for m in msgs)
+        self._send_datagrams(grams, heartbeat)
 
-    def _send_datagrams(self, grams: list[bytes]) -> None:
+    def _send_datagrams(self, grams: list[bytes], heartbeat: bool = False) -> None:
         self._read_errors()
         now = time.monotonic()
         c = self.codec.counters
         for addr in self._targets():
             probe = self.dead.get(addr)
             if probe is not None:
-                if now < probe:
+                if now < probe and not heartbeat:
                     c.tx_skipped += len(grams)
                     continue
                 del self.dead[addr]  # probe: a refusal marks it dead again

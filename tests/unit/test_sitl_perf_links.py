@@ -99,9 +99,9 @@ def test_a_target_without_listener_is_probed_and_found_once_it_listens(tmp_path,
     link = UdpLink("gcs", MavlinkCodec(3, tlog=tlog), ("127.0.0.1", 0), ("127.0.0.1", port), skip_dead=True)
     always = UdpLink("companion", MavlinkCodec(3), ("127.0.0.1", 0), ("127.0.0.1", port))
     try:
-        for _ in range(20):
-            always.send_batch(_msgs()[:2], {})
-            link.send_batch(_msgs()[:2], {})
+        for _ in range(20):                          # no heartbeat in these batches
+            always.send_batch(_msgs()[1:3], {})
+            link.send_batch(_msgs()[1:3], {})
             time.sleep(0.005)
         c = link.codec.counters
         assert ("127.0.0.1", port) in link.dead
@@ -114,17 +114,41 @@ def test_a_target_without_listener_is_probed_and_found_once_it_listens(tmp_path,
         seen = None
         t0 = time.monotonic()
         while seen is None and time.monotonic() - t0 < 2.0:
-            link.send_batch(_msgs()[:2], {})
+            link.send_batch(_msgs()[1:3], {})
             try:
                 seen = gcs.recv(65535)
             except socket.timeout:
                 pass
         assert seen is not None and time.monotonic() - t0 < 0.5
         for _ in range(5):                           # and from then on every batch
-            link.send_batch(_msgs()[:2], {})
+            link.send_batch(_msgs()[1:3], {})
             assert len(MavlinkCodec(9).decode(gcs.recv(65535))) == 2
         gcs.close()
     finally:
         link.close()
         always.close()
     assert tlog.frames == link.codec.counters.tx_frames      # skipped frames are still recorded
+
+
+def test_a_heartbeat_always_probes_a_target_without_listener() -> None:
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    link = UdpLink("gcs", MavlinkCodec(3), ("127.0.0.1", 0), ("127.0.0.1", port), skip_dead=True)
+    hb, gpi = _msgs()[0], _msgs()[1]
+    try:
+        for _ in range(3):
+            link.send_batch([gpi], {})
+        assert ("127.0.0.1", port) in link.dead
+        gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)   # a ground station starts
+        gcs.bind(("127.0.0.1", port))
+        gcs.settimeout(0.2)
+        link.send_batch([gpi], {})                   # still taken for dead: skipped
+        link.send_batch([gpi, hb], {})               # the 1 Hz heartbeat goes out at once
+        got = MavlinkCodec(9).decode(gcs.recv(65535))
+        assert [m.get_type() for m in got] == ["GLOBAL_POSITION_INT", "HEARTBEAT"]
+        assert ("127.0.0.1", port) not in link.dead
+        gcs.close()
+    finally:
+        link.close()
