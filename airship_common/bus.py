@@ -3,7 +3,9 @@
 Key space (all under ``airswarm/<swarm>/``, see docs/transport.md):
 
 - ``airship/<sysid>/mavlink``  raw MAVLink 2 frames of one airship's position messages
-  (GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE), possibly several frames per sample;
+  (GLOBAL_POSITION_INT, LOCAL_POSITION_NED, ATTITUDE), possibly several frames per sample; a
+  formation module stamps each sample with its tick (attachment: sim time in ms, int64 little
+  endian) and publishes one every tick, empty when its vehicle sent nothing new;
 - ``formation/set``            the uploaded formation set (opaque bytes; late joiners get it);
 - ``formation/active``         the active formation: JSON ``{"index": i, "seq": s}``;
 - ``presence/<sysid>``         liveliness token of an airship;
@@ -202,8 +204,9 @@ class SwarmBus:
 
     # -- MAVLink position stream ------------------------------------------------------------
 
-    def publish_mavlink(self, sysid: int, frames: bytes) -> None:
-        """Publish one sample of airship ``sysid``: one or more concatenated MAVLink 2 frames."""
+    def publish_mavlink(self, sysid: int, frames: bytes, stamp_ms: int | None = None) -> None:
+        """Publish one sample of airship ``sysid``: one or more concatenated MAVLink 2 frames
+        (possibly none), stamped with ``stamp_ms`` (the publisher's tick, sim ms) if given."""
         pub = self._publishers.get(sysid)
         if pub is None:
             with self._lock:
@@ -213,19 +216,39 @@ class SwarmBus:
                         mavlink_key(self.swarm_id, sysid), encoding=MAVLINK_ENCODING, **QOS
                     )
                     self._publishers[sysid] = pub
-        pub.put(frames)
+        if stamp_ms is None:
+            pub.put(frames)
+        else:
+            pub.put(frames, attachment=_encode_version(stamp_ms))
 
     def subscribe_mavlink(self, sysid: int, callback: Callable[[bytes], None]) -> Subscription:
         """Call ``callback(frames)`` for every sample of airship ``sysid``."""
+        return self.subscribe_mavlink_stamped(sysid, lambda frames, _stamp: callback(frames))
+
+    def subscribe_mavlink_stamped(
+        self, sysid: int, callback: Callable[[bytes, int | None], None]
+    ) -> Subscription:
+        """Call ``callback(frames, stamp_ms)`` for every sample of airship ``sysid``; stamp_ms is
+        the publisher's tick (sim ms, see publish_mavlink) or None for an unstamped sample."""
         cb = _guarded(callback, f"mavlink of {sysid}")
         sub = self.session.declare_subscriber(
             mavlink_key(self.swarm_id, sysid),
-            zenoh.handlers.Callback(lambda s: cb(s.payload.to_bytes()), indirect=False),
+            zenoh.handlers.Callback(
+                lambda s: cb(s.payload.to_bytes(), _decode_version(s.attachment)), indirect=False
+            ),
         )
         return self._track(Subscription([sub], self._untrack))
 
     def subscribe_all_mavlink(self, callback: Callable[[int, bytes], None]) -> Subscription:
         """Call ``callback(sysid, frames)`` for every airship's samples (ground station, logs)."""
+        return self.subscribe_all_mavlink_stamped(lambda sysid, frames, _stamp: callback(sysid, frames))
+
+    def subscribe_all_mavlink_stamped(
+        self, callback: Callable[[int, bytes, int | None], None]
+    ) -> Subscription:
+        """Call ``callback(sysid, frames, stamp_ms)`` for every airship's samples; stamp_ms as in
+        subscribe_mavlink_stamped. A reader that must not depend on arrival timing (an obstacle
+        sensor in lockstep) keeps the newest sample stamped before its current tick."""
         cb = _guarded(callback, "mavlink of all airships")
 
         def on_sample(s: zenoh.Sample) -> None:
@@ -233,7 +256,7 @@ class SwarmBus:
                 sysid = int(str(s.key_expr).split("/")[-2])
             except ValueError:
                 return
-            cb(sysid, s.payload.to_bytes())
+            cb(sysid, s.payload.to_bytes(), _decode_version(s.attachment))
 
         sub = self.session.declare_subscriber(
             mavlink_key(self.swarm_id, "*"), zenoh.handlers.Callback(on_sample, indirect=False)
