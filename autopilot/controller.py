@@ -16,7 +16,8 @@ Per step:
   +-90 deg) + sum f_obs (+ noise), dv/dt = g_obs + g_form with v_d,form from eq. 18 corrected
   (column, oblique) or eq. 25 reconstructed (line), dh/dt = -lambda_z (h - (h_leader + dh)).
 - Followers, beyond the paper (docs/attractor_dynamics.md section 4): the formation attractor is
-  evaluated at the leader's bearing and distance anticipated ``anticipation_s`` ahead (damping),
+  evaluated at the leader's bearing and distance anticipated ``anticipation_s`` ahead (damping;
+  the column / oblique speed law at the anticipated distance as well),
   column and oblique bearings count ``bearing_gain`` times more, and in turns the attractor is
   turned by the heading offset of the formation place and moves at the leader's (filtered) yaw
   rate.
@@ -303,7 +304,11 @@ class ControllerParams:
         distance anticipated this far ahead from the relative ground velocity (the formation turn
         taken out; heading.anticipated_geometry): the damping of the loop heading -> sideways
         motion -> distance/bearing -> heading, which the airship's heading lag leaves without
-        phase margin. 0 = the paper's measured gamma, l.
+        phase margin. The column / oblique speed law (eq. 18) takes the anticipated distance too:
+        its (l_a - l_d)/T2c then holds t_a/T2c of the range rate, the damping of the loop
+        speed -> distance, which the airship's surge lag left ringing (paper_fig6: a column
+        follower behind an oblique one swung +-3 % of l_d with a 50 s period and was still 5.7 %
+        off when judging began; 4.6 % with it). 0 = the paper's measured gamma, l.
     leader_rate_tau_s: time constant (s) of the low-pass on LeaderState.r_radps (turbulence makes
         the leader's yaw rate jitter by ~0.003 rad/s); the filtered rate feeds the turn terms.
     bearing_gain: column / oblique followers steer by (1 + bearing_gain) times their bearing
@@ -726,7 +731,7 @@ class FormationController:
                 course_j = math.atan2(v_e, v_n) if leader.speed_mps > 0.0 else leader.psi_rad
                 v_form = sp.follower_speed(
                     leader.speed_mps,
-                    l,
+                    l_a,
                     row.l_d_m,
                     gamma,
                     course_j,
