@@ -8,6 +8,12 @@ swarm over Zenoh (a router endpoint), and runs the attractor dynamics each clock
 
 Clock: --clock lockstep (the launcher's master drives sim time) or --clock realtime
 (free-running at --speedup).
+
+Leader sync (--leader-sync): "tick" (default with the lockstep clock) acts on the leader's
+position sample of the current tick, waiting for it at most --leader-wait-ms of wall time;
+"previous" (default with the realtime clock, whose ticks are not shared between modules) on the
+newest sample that came before the tick. The environment variable AIRSHIP_LEADER_SYNC (tick or
+previous) sets the default for a whole swarm (the launcher passes its environment on).
 """
 
 from __future__ import annotations
@@ -51,6 +57,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=10.0, help="realtime clock: ticks per sim second")
     p.add_argument("--leader-timeout", type=float, default=3.0, help="sim s without leader data before holding")
     p.add_argument("--params", default=None, help="YAML file of attractor-dynamics parameters")
+    p.add_argument("--leader-sync", choices=["tick", "previous"], default=None,
+                   help="whose leader sample a tick acts on (default: tick with --clock lockstep, "
+                        "previous with --clock realtime)")
+    p.add_argument("--leader-wait-ms", type=float, default=1000.0,
+                   help="leader-sync tick: wall ms to wait at most for the leader's sample")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--log-level", default="WARNING")
     return p
@@ -72,7 +83,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    cfg = ModuleConfig(airship_id=a.id, leader_timeout_s=a.leader_timeout, seed=a.seed, params=params)
+    sync = a.leader_sync or os.environ.get("AIRSHIP_LEADER_SYNC") or ("tick" if a.clock == "lockstep" else "previous")
+    if sync not in ("tick", "previous"):
+        print(f"airship-autopilot: AIRSHIP_LEADER_SYNC must be tick or previous, got {sync!r}", file=sys.stderr)
+        return 2
+    if not a.leader_wait_ms > 0.0:
+        print(f"airship-autopilot: --leader-wait-ms must be > 0, got {a.leader_wait_ms}", file=sys.stderr)
+        return 2
+    cfg = ModuleConfig(airship_id=a.id, leader_timeout_s=a.leader_timeout, seed=a.seed, params=params,
+                       leader_sync=sync, leader_wait_s=a.leader_wait_ms / 1000.0)
     with open_client(a.bus or ["tcp/127.0.0.1:7447"]) as session:
         bus = SwarmBus(session, a.swarm)
         vehicle = VehicleLink(url, a.id)

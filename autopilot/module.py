@@ -1,22 +1,36 @@
 """The onboard formation module of one airship: attractor dynamics between two MAVLink ends.
 
-Each tick (sim time t from the injected clock):
+Each tick k (sim time t_k from the injected clock):
 1. read the vehicle link and the swarm transport (everything that arrived before the tick);
 2. take a new formation set (validate, acknowledge) or formation switch;
-3. publish the airship's own position frames to the swarm;
-4. lead: target = the vehicle's current mission waypoint, formation switches announced when
+3. (work phase) publish the airship's own position sample of tick k to the swarm, always one per
+   tick, stamped t_k, empty when the vehicle sent nothing new;
+4. follower, `leader_sync="tick"` (the default): wait for the leader's sample of tick k, which
+   the leader published at the start of its own work phase of tick k (step 3), and act on it at
+   once: the leader's state reaches the follower's setpoint in the same tick, not one tick later.
+   Every module publishes before it waits, so chains and trees do not serialize and nothing can
+   deadlock. The wait happens only while the leader is in step (its sample of tick k-1 came),
+   ends early when the leader's presence goes, and is bounded by `leader_wait_s` of wall time
+   (then the newest sample is used and `leader_wait_timeouts` counts it). `leader_sync="previous"`:
+   no wait, the leader's sample of tick k-1 (the behaviour before; the only sensible one when the
+   modules' clocks are not one lockstep clock);
+5. lead: target = the vehicle's current mission waypoint, formation switches announced when
    the vehicle reports a formation-switch item reached; follower: the leader's state from its
    frames, or, if the leader is silent longer than `leader_timeout_s` or its presence is gone,
    stop and hold where it came to rest (never steer toward the stale position) and say so on
    STATUSTEXT ("leader N lost: holding position", then "leader N back: rejoining");
-5. step the FormationController and send the references as a setpoint.
+6. step the FormationController and send the references as a setpoint.
+
+The heading noise is one generator per airship, seeded with (seed, airship id), drawn once per
+controller step while the vehicle is armed (0 before): how many ticks the module stepped before
+the flight (it gets the formation set at a tick that depends on wall time) does not shift it.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
@@ -25,9 +39,8 @@ from pymavlink.dialects.v20 import common as mav
 from airship_common.mavlink_ids import MAV_CMD_FORMATION_SWITCH
 from autopilot.controller import (ControllerParams, FormationController, LeaderState, Obstacle,
                                   OwnState, Target)
-from autopilot.proximity import ContactTracker
 from autopilot.formation_set import FormationSet, FormationSetError, ack_payload, upload_id_of
-from autopilot.transport import FormationTransport
+from autopilot.transport import STAMPLESS, FormationTransport, stamp_of
 from autopilot.vehicle import Kinematics, KinematicsDecoder, VehicleLink
 
 log = logging.getLogger(__name__)
@@ -46,8 +59,16 @@ REST_SPEED_MPS = 0.3   # below this ground speed a holding follower takes its po
 class ModuleConfig:
     airship_id: int
     leader_timeout_s: float = 3.0     # sim s without a leader sample before holding position
-    seed: int = 0                     # heading-noise seed (combined with the airship id)
+    seed: int = 0                     # heading-noise seed (combined with the airship id and tick)
     params: ControllerParams = ControllerParams()
+    leader_sync: str = "tick"         # "tick": the leader's sample of this tick; "previous": of the last
+    leader_wait_s: float = 1.0        # wall s a follower waits at most for its leader's sample
+
+    def __post_init__(self) -> None:
+        if self.leader_sync not in ("tick", "previous"):
+            raise ValueError(f"leader_sync must be 'tick' or 'previous', got {self.leader_sync!r}")
+        if not self.leader_wait_s > 0.0:
+            raise ValueError(f"leader_wait_s must be > 0, got {self.leader_wait_s}")
 
 
 @dataclass
@@ -61,6 +82,16 @@ class ModuleStatus:
     bearing_error_deg: float = math.nan
     setpoints_sent: int = 0
     sets_rejected: int = 0
+    leader_wait_timeouts: int = 0     # ticks the leader's sample did not come within leader_wait_s
+
+
+@dataclass
+class _Peer:
+    """What the module knows of an airship it may follow."""
+
+    decoder: KinematicsDecoder = field(default_factory=KinematicsDecoder)
+    rx_t: Optional[float] = None      # sim s of the tick its position last moved on (its clock)
+    stamp: int = STAMPLESS            # newest sample stamp taken
 
 
 class FormationModule:
@@ -77,18 +108,16 @@ class FormationModule:
         self.active_seq = -1
         self.controller: Optional[FormationController] = None
         self._rng = np.random.default_rng([cfg.seed, cfg.airship_id])
-        self._leader = KinematicsDecoder()
+        self._peers: dict[int, _Peer] = {}
+        self._samples: dict[int, list[tuple[int, bytes]]] = {}
+        self._gone: set[int] = set()
         self._parser = mav.MAVLink(None)
-        self._contacts = ContactTracker()
-        self._sectors_seen: Optional[list] = None
-        self._closing: dict[int, Optional[float]] = {}
         self._parser.robust_parsing = True
-        self._leader_rx_t: Optional[float] = None
-        self._leader_gone = False
         self._holding_at: Optional[Kinematics] = None
         self._rest_at: Optional[Kinematics] = None
         self._t_prev: Optional[float] = None
         self._pending_reached: list[int] = []
+        self._texts: list[tuple[int, str]] = []
         self._last_status_t = -math.inf
 
     # -- formation set and switches -------------------------------------------------------------
@@ -101,10 +130,11 @@ class FormationModule:
         except FormationSetError as exc:
             self.status.sets_rejected += 1
             self.transport.ack(ack_payload(upload_id, self.id, str(exc)))
-            self.vehicle.statustext(mav.MAV_SEVERITY_WARNING, f"formation set rejected: {exc}"[:50])
+            self._say(mav.MAV_SEVERITY_WARNING, f"formation set rejected: {exc}"[:50])
             log.warning("airship %d: formation set rejected, keeping the previous one: %s", self.id, exc)
             return
         self.fset = fs
+        self.transport.watch({m.row(self.id).leader_id for m in fs.matrices} - {0})
         self.transport.ack(ack_payload(fs.upload_id, self.id, None))
         self._activate(fs.initial if self.active_index is None or self.active_index >= len(fs.names) else self.active_index)
 
@@ -121,50 +151,106 @@ class FormationModule:
         self.status.leader_id = None if row.is_lead else row.leader_id
         self.status.role = "lead" if row.is_lead else "follower"
         self.transport.follow(None if row.is_lead else row.leader_id)
-        if not row.is_lead and self._leader_rx_t is None:
-            self._leader = KinematicsDecoder()
 
     def _on_switch(self, index: int, seq: int) -> None:
         if seq > self.active_seq:
             self.active_seq = seq
             if index != self.active_index:
-                self.vehicle.statustext(mav.MAV_SEVERITY_INFO, f"formation switch to {index}")
+                self._say(mav.MAV_SEVERITY_INFO, f"formation switch to {index}")
             self._activate(index)
 
     # -- tick ---------------------------------------------------------------------------------
 
-    def read_inputs(self) -> None:
-        """Phase 1 of a tick: drain the vehicle link and the swarm queues."""
-        self.vehicle.poll()
-        frames, sets, actives, presence = self.transport.take()
-        for payload in sets:
-            self._offer_set(payload)
-        for index, seq in actives:
-            self._on_switch(index, seq)
-        for sysid, alive in presence:
-            if sysid == self.status.leader_id:
-                self._leader_gone = not alive
-        self._frames = frames
+    @property
+    def _leader_rx_t(self) -> Optional[float]:
+        p = self._peers.get(self.status.leader_id) if self.status.leader_id is not None else None
+        return None if p is None else p.rx_t
 
-    def tick(self, t_s: float) -> None:
-        """Phase 2 of a tick: publish, decide, send (call after read_inputs)."""
-        v = self.vehicle
-        is_lead = self.controller is not None and self.controller.row.is_lead
-        v.service(want_mission=is_lead)
-        self.transport.publish_own(v.take_position_frames())
-        for sysid, buf in self._frames:
-            if sysid != self.status.leader_id:
-                continue
+    @property
+    def _leader_gone(self) -> bool:
+        return self.status.leader_id in self._gone
+
+    def _peer(self, sysid: int) -> _Peer:
+        p = self._peers.get(sysid)
+        if p is None:
+            p = self._peers[sysid] = _Peer()
+        return p
+
+    def _feed(self, sysid: int, samples: list[tuple[int, bytes]], t_s: float) -> None:
+        peer = self._peer(sysid)
+        for stamp, buf in samples:
+            peer.stamp = max(peer.stamp, stamp)
             for msg in self._parser.parse_buffer(buf) or []:
                 if msg.get_srcSystem() != sysid:
                     continue
                 if msg.get_type() == "GLOBAL_POSITION_INT":
                     # Fresh means the leader's own clock moved on, not merely that bytes arrived.
-                    last = self._leader.gpi
+                    last = peer.decoder.gpi
                     if last is None or msg.time_boot_ms > last.time_boot_ms:
-                        self._leader_rx_t = t_s
-                self._leader.feed(msg)
-        self._frames = []
+                        peer.rx_t = t_s
+                peer.decoder.feed(msg)
+
+    def read_inputs(self) -> None:
+        """Phase 1 of a tick: drain the vehicle link and the swarm queues."""
+        self.vehicle.poll()
+        samples, sets, actives, presence = self.transport.take()
+        for payload in sets:
+            self._offer_set(payload)
+        for index, seq in actives:
+            self._on_switch(index, seq)
+        for sysid, alive in presence:
+            if alive:
+                self._gone.discard(sysid)
+            else:
+                self._gone.add(sysid)
+        for sysid, got in samples.items():
+            self._samples.setdefault(sysid, []).extend(got)
+
+    def _take_leader_sample(self, t_s: float) -> None:
+        """Work phase, follower: the leader's sample of this tick (module docstring, step 4)."""
+        lid = self.status.leader_id
+        if lid is None or self.cfg.leader_sync != "tick" or self._t_prev is None or lid in self._gone:
+            return
+        # In step: its sample of the previous tick came (by the lockstep ordering it is always
+        # here by now if it was sent), so this tick's is on its way. A leader that just (re)joined
+        # or was just switched to is not waited for until then.
+        if self._peer(lid).stamp < stamp_of(self._t_prev):
+            return
+        stamp = stamp_of(t_s)
+        got = self.transport.wait_sample(lid, stamp, self.cfg.leader_wait_s)
+        if got == "timeout":
+            self.status.leader_wait_timeouts += 1
+            log.warning("airship %d: no sample of leader %d for t=%.1f s within %.2f s (wall); "
+                        "using the newest (%d timeouts)", self.id, lid, t_s, self.cfg.leader_wait_s,
+                        self.status.leader_wait_timeouts)
+        self._feed(lid, self.transport.take_samples(lid, stamp), t_s)
+
+    def _say(self, severity: int, text: str) -> None:
+        """STATUSTEXT to the vehicle, sent in the work phase of the tick (nothing is sent while
+        inputs are read, docs/transport.md)."""
+        self._texts.append((severity, text))
+
+    def _noise(self) -> float:
+        """Standard-normal heading-noise sample of this controller step (module docstring)."""
+        if not self.vehicle.armed:
+            return 0.0
+        return float(self._rng.standard_normal())
+
+    def tick(self, t_s: float) -> None:
+        """Phase 2 of a tick: publish, decide, send (call after read_inputs)."""
+        v = self.vehicle
+        # First thing in the work phase: followers of this airship may be waiting for it.
+        self.transport.publish_own(v.take_position_frames(), stamp_of(t_s))
+        is_lead = self.controller is not None and self.controller.row.is_lead
+        v.service(want_mission=is_lead)
+        for severity, text in self._texts:
+            v.statustext(severity, text)
+        self._texts = []
+        for sysid, got in self._samples.items():
+            self._feed(sysid, got, t_s)
+        self._samples = {}
+        if not is_lead:
+            self._take_leader_sample(t_s)
         dt = None if self._t_prev is None else t_s - self._t_prev
         self._t_prev = t_s
         own_k = v.kinematics()
@@ -181,29 +267,20 @@ class FormationModule:
                        v.airspeed_mps)
         leader_k = None
         if not is_lead and self._leader_rx_t is not None:
-            leader_k = self._leader.kinematics(v.frame_origin)
-        obstacles = self._sensed_obstacles(t_s, own_k, leader_k)
+            leader_k = self._peers[self.status.leader_id].decoder.kinematics(v.frame_origin)
+        obstacles = self._sensed_obstacles(own_k, leader_k)
         if is_lead:
             self._lead_tick(t_s, dt, own, obstacles)
         else:
             self._follower_tick(t_s, dt, own, own_k, leader_k, obstacles)
 
-    def _sensed_obstacles(self, t_s: float, own_k: Kinematics,
-                          leader_k: Optional[Kinematics]) -> list[Obstacle]:
-        """OBSTACLE_DISTANCE sectors as small round obstacles, each with the closing speed of the
-        contact it belongs to (autopilot.proximity; formation mates alongside then do not repel);
-        the sectors that see this airship's own leader are dropped, since the formation dynamics
-        already keep the distance to it (as a repeller as well it would push the follower 14-29 %
-        off its column distance)."""
-        sectors = self.vehicle.obstacles
-        if sectors is not self._sectors_seen:   # a new reading: track it once
-            self._sectors_seen = sectors
-            self._closing = {id(o): c.closing_mps
-                             for c in self._contacts.update(t_s, own_k.p_ned_m, own_k.psi_rad, sectors)
-                             for o in c.sectors}
+    def _sensed_obstacles(self, own_k: Kinematics, leader_k: Optional[Kinematics]) -> list[Obstacle]:
+        """OBSTACLE_DISTANCE sectors as small round obstacles; the sectors that see this airship's
+        own leader are dropped, since the formation dynamics already keep the distance to it (as a
+        repeller as well it would push the follower 14-29 % off its column distance)."""
         leader_p = None if leader_k is None else leader_k.p_ned_m
         out = []
-        for o in sectors:
+        for o in self.vehicle.obstacles:
             r = o.distance_m * math.tan(o.half_width_rad)
             if leader_p is not None:
                 ang = own_k.psi_rad + o.bearing_rad
@@ -211,7 +288,7 @@ class FormationModule:
                 e = own_k.p_ned_m[1] + o.distance_m * math.sin(ang)
                 if math.hypot(n - leader_p[0], e - leader_p[1]) < self.cfg.params.r_airship_m * 2.0 + r:
                     continue
-            out.append(Obstacle.seen(o.bearing_rad, o.distance_m + r, r, self._closing.get(id(o))))
+            out.append(Obstacle.seen(o.bearing_rad, o.distance_m + r, r))
         return out
 
     def _lead_tick(self, t_s: float, dt: float, own: OwnState, obstacles: list[Obstacle]) -> None:
@@ -233,7 +310,7 @@ class FormationModule:
             return
         p_ned, final, speed = target
         refs = self.controller.step(dt, own, Target(p_ned, final=final, speed_mps=speed), obstacles,
-                                    float(self._rng.standard_normal()))
+                                    self._noise())
         self._send(t_s, refs)
 
     def _current_target(self) -> Optional[tuple[tuple[float, float, float], bool, Optional[float]]]:
@@ -297,7 +374,7 @@ class FormationModule:
         gamma = math.atan2(de, dn)
         err = (leader.psi_rad - gamma) - row.dgamma_d_rad
         self.status.bearing_error_deg = math.degrees((err + math.pi) % (2 * math.pi) - math.pi)
-        refs = self.controller.step(dt, own, leader, obstacles, float(self._rng.standard_normal()))
+        refs = self.controller.step(dt, own, leader, obstacles, self._noise())
         self._send(t_s, refs)
 
     def status_dict(self, t_s: float) -> dict:
@@ -314,7 +391,7 @@ class FormationModule:
                 "custom_mode": None if hb is None else int(hb.custom_mode),
                 "autopilot": None if hb is None else int(hb.autopilot),
                 "vehicle_link": v.heartbeat is not None, "setpoints": st.setpoints_sent,
-                "sets_rejected": st.sets_rejected}
+                "sets_rejected": st.sets_rejected, "leader_wait_timeouts": st.leader_wait_timeouts}
 
     def _send(self, t_s: float, refs) -> None:
         self.vehicle.send_references(t_s, refs.psi_d_rad, refs.u_d_mps, refs.h_d_up_m, refs.r_ff_radps,
