@@ -1,0 +1,61 @@
+"""Same scenario + same seed = same flight: two lockstep runs of a pair of airships, sample by
+sample (issue 5).
+
+The ground-station steps happen as `airship-swarm run` does them (airship_swarm.run.start_flight):
+the formation set while the clock runs (the modules only store it), then the mission upload, arming
+and modes with the clock held at one sim time, so wall time cannot shift the start of the flight.
+Each run's tracks come from its GCS-link .tlogs.
+
+Not covered: the SITL's obstacle sensor reads the other airships' positions in its work phase,
+while the modules publish theirs (airship_sitl/cli.py on_step, swarm_io.OtherAirships), so a
+SITL sees another airship one tick older or newer depending on timing. Here the only airship
+each one senses is behind the lead or its own leader (dropped), and the two runs agree; in
+Fig. 7 (three airships side by side) OBSTACLE_DISTANCE differs between runs from t = 6 s and the
+tracks part from t = 10 s.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from airship_swarm.run import START_AT_S
+
+PAIR = Path(__file__).parent / "data" / "pair_column.yaml"
+FLY_TO_S = 35.0          # sim s: 30 s of flight, the follower closing up on its leader
+
+pytestmark = pytest.mark.slow
+
+
+def _fly(flight, port_offset: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    f = flight(PAIR, port_offset=port_offset)
+    try:
+        f.upload_formations()
+        f.run_until(START_AT_S)
+        f.upload_mission()
+        f.start()
+        f.run_until(FLY_TO_S)
+        logs = f.logs()
+        return {i: (lg.track.t_s.copy(), lg.track.p_ned_m.copy()) for i, lg in logs.items()}
+    finally:
+        f.close()
+
+
+def test_two_runs_with_the_same_seed_fly_the_same_tracks(flight) -> None:
+    a = _fly(flight, 0)
+    b = _fly(flight, 0)
+    for i in (1, 2):
+        (ta, pa), (tb, pb) = a[i], b[i]
+        common, ia, ib = np.intersect1d(ta, tb, return_indices=True)
+        # The GCS-link stream may miss a sample in one log; the flight is what is compared.
+        assert len(common) >= 0.95 * max(len(ta), len(tb)), (i, len(ta), len(tb), len(common))
+        assert common[-1] >= FLY_TO_S - 1.0
+        moved = np.linalg.norm(pa[ia][-1, :2] - pa[ia][0, :2])
+        assert moved > 30.0, f"airship {i} moved only {moved:.1f} m: nothing was compared"
+        diff = np.linalg.norm(pa[ia] - pb[ib], axis=1)
+        first = np.flatnonzero(diff > 0.0)
+        assert first.size == 0, (
+            f"airship {i}: runs part at t = {common[first[0]]:.1f} s, "
+            f"by up to {diff.max():.3f} m at t = {common[np.argmax(diff)]:.1f} s")
