@@ -12,11 +12,14 @@ filter so only the packets below are copied) runs in a separate capture process 
   SET_POSITION_TARGET_LOCAL_NED (the module of airship f sending its setpoint); its
   time_boot_ms is the module's tick time.
 
-In lockstep a module reads at tick k+1 what was sent at tick k (docs/transport.md), and a
-module publishes its own position before it sends its own setpoint in the same tick. So an L of
-airship s belongs to tick k = time_boot_ms / quantum of s's own next setpoint, and the follower
-f of s acts on it with its setpoint of tick k+1: latency = t(S_f, k+1) - t(L_s, k). Pairs
-(leader, follower) are every follower with its leader (a chain: i-1 -> i).
+A module publishes its own position sample first thing in the work phase of tick k, before it
+sends its own setpoint of tick k. So an L of airship s belongs to tick k = time_boot_ms / quantum
+of s's own next setpoint. A follower f of s waits for s's sample of tick k and acts on it with its
+setpoint of the same tick (autopilot/module.py, leader_sync "tick", the default in lockstep):
+latency = t(S_f, k) - t(L_s, k). With --leader-sync previous the modules run the old way
+(AIRSHIP_LEADER_SYNC=previous: they read at tick k+1 what was sent at tick k, docs/transport.md)
+and the pairing is k -> k+1.
+Pairs (leader, follower) are every follower with its leader (a chain: i-1 -> i).
 
 Error: both time stamps are the kernel's, on one clock, taken in dev_queue_xmit on lo (a few us
 after the system call). Nothing inside the measured processes changes. A Zenoh sample split
@@ -25,7 +28,7 @@ counter is printed. The capture process costs CPU on the shared 2 cores (its cor
 printed too).
 
     .venv/bin/python benchmarks/bench_formation_latency.py [--n 20] [--speedup 1|max]
-        [--sim-seconds 30] [--warmup-s 10] [--layout chain|tree]
+        [--sim-seconds 30] [--warmup-s 10] [--layout chain|tree] [--leader-sync tick|previous]
 
 Needs CAP_NET_RAW (root) for the packet socket.
 """
@@ -166,10 +169,15 @@ def _capture(router_port: int, udp_lo: int, udp_hi: int, stop, ready, q) -> None
 
 
 def latencies(
-    leader_ev, setp_ev, pairs: list[tuple[int, int]], port_of: dict[int, int], quantum_ms: int
+    leader_ev,
+    setp_ev,
+    pairs: list[tuple[int, int]],
+    port_of: dict[int, int],
+    quantum_ms: int,
+    lag_ticks: int = 0,
 ) -> tuple[list[float], dict]:
     """Latency samples (ms) of every (leader, follower) pair: L(k) of the leader -> the
-    follower's setpoint of tick k+1 (see the module docstring)."""
+    follower's setpoint of tick k + lag_ticks (see the module docstring)."""
     sp_by_port: dict[int, list[tuple[int, int]]] = {}
     for t, port, tb in setp_ev:
         sp_by_port.setdefault(port, []).append((t, tb))
@@ -202,7 +210,7 @@ def latencies(
                 unmatched += 1
                 continue
             k = mine[j][1] // quantum_ms
-            t_f = first_at.get((fol, k + 1))
+            t_f = first_at.get((fol, k + lag_ticks))
             if t_f is None or t_f < t_l:
                 unmatched += 1
                 continue
@@ -228,6 +236,7 @@ def measure(
     warmup_s: float,
     port_offset: int,
     work: Path,
+    lag_ticks: int = 0,
 ) -> dict:
     from airship_sitl.links.ports import default_ports
     from airship_swarm.launcher import Swarm, SwarmOptions, free_tcp_port
@@ -276,10 +285,12 @@ def measure(
         pairs,
         port_of,
         round(sc.simulation.formation_period_s * 1000),
+        lag_ticks,
     )
     return {
         "n": n,
         "layout": layout,
+        "pairing": f"k -> k+{lag_ticks}",
         "speedup": "max" if speedup is None else speedup,
         "window_sim_s": round(t1 - t0, 2),
         "window_wall_s": round(w1 - w0, 2),
@@ -321,21 +332,27 @@ def main() -> None:
     ap.add_argument("--warmup-s", type=float, default=10.0)
     ap.add_argument("--layout", choices=("chain", "tree"), default="chain")
     ap.add_argument("--port-offset", type=int, default=DEFAULT_PORT_OFFSET)
+    ap.add_argument("--leader-sync", choices=("tick", "previous"), default="tick",
+                    help="the modules' leader sync (autopilot.cli --leader-sync); previous pairs k -> k+1")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     speedup = None if args.speedup == "max" else float(args.speedup)
+    os.environ["AIRSHIP_LEADER_SYNC"] = args.leader_sync  # the launcher's children inherit it
     work = Path(tempfile.mkdtemp(prefix="bench_latency_"))
     r = measure(
-        args.n, args.layout, speedup, args.sim_seconds, args.warmup_s, args.port_offset, work
+        args.n, args.layout, speedup, args.sim_seconds, args.warmup_s, args.port_offset, work,
+        0 if args.leader_sync == "tick" else 1,
     )
     print(
         json.dumps(
             {
                 "benchmark": "formation_latency",
                 "target": "p99 < 5 ms at real time with 20 airships",
+                "leader_sync": args.leader_sync,
                 "method": "AF_PACKET capture on lo, kernel time stamps: leader module's TCP "
                 "segment to the router with its GLOBAL_POSITION_INT -> follower "
-                "module's SET_POSITION_TARGET_LOCAL_NED datagram of the next tick",
+                "module's SET_POSITION_TARGET_LOCAL_NED datagram of the same tick "
+                "(of the next one with --leader-sync previous)",
                 "machine": machine(),
                 "result": r,
             },
