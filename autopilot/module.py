@@ -39,6 +39,7 @@ from pymavlink.dialects.v20 import common as mav
 from airship_common.mavlink_ids import MAV_CMD_FORMATION_SWITCH
 from autopilot.controller import (ControllerParams, FormationController, LeaderState, Obstacle,
                                   OwnState, Target)
+from autopilot.proximity import ContactTracker
 from autopilot.formation_set import FormationSet, FormationSetError, ack_payload, upload_id_of
 from autopilot.transport import STAMPLESS, FormationTransport, stamp_of
 from autopilot.vehicle import Kinematics, KinematicsDecoder, VehicleLink
@@ -113,6 +114,9 @@ class FormationModule:
         self._gone: set[int] = set()
         self._parser = mav.MAVLink(None)
         self._parser.robust_parsing = True
+        self._contacts = ContactTracker()
+        self._sectors_seen: Optional[list] = None
+        self._closing: dict[int, Optional[float]] = {}
         self._holding_at: Optional[Kinematics] = None
         self._rest_at: Optional[Kinematics] = None
         self._t_prev: Optional[float] = None
@@ -268,19 +272,28 @@ class FormationModule:
         leader_k = None
         if not is_lead and self._leader_rx_t is not None:
             leader_k = self._peers[self.status.leader_id].decoder.kinematics(v.frame_origin)
-        obstacles = self._sensed_obstacles(own_k, leader_k)
+        obstacles = self._sensed_obstacles(t_s, own_k, leader_k)
         if is_lead:
             self._lead_tick(t_s, dt, own, obstacles)
         else:
             self._follower_tick(t_s, dt, own, own_k, leader_k, obstacles)
 
-    def _sensed_obstacles(self, own_k: Kinematics, leader_k: Optional[Kinematics]) -> list[Obstacle]:
-        """OBSTACLE_DISTANCE sectors as small round obstacles; the sectors that see this airship's
-        own leader are dropped, since the formation dynamics already keep the distance to it (as a
-        repeller as well it would push the follower 14-29 % off its column distance)."""
+    def _sensed_obstacles(self, t_s: float, own_k: Kinematics,
+                          leader_k: Optional[Kinematics]) -> list[Obstacle]:
+        """OBSTACLE_DISTANCE sectors as small round obstacles, each with the closing speed of the
+        contact it belongs to (autopilot.proximity; formation mates alongside then do not repel);
+        the sectors that see this airship's own leader are dropped, since the formation dynamics
+        already keep the distance to it (as a repeller as well it would push the follower 14-29 %
+        off its column distance)."""
+        sectors = self.vehicle.obstacles
+        if sectors is not self._sectors_seen:   # a new reading: track it once
+            self._sectors_seen = sectors
+            self._closing = {id(o): c.closing_mps
+                             for c in self._contacts.update(t_s, own_k.p_ned_m, own_k.psi_rad, sectors)
+                             for o in c.sectors}
         leader_p = None if leader_k is None else leader_k.p_ned_m
         out = []
-        for o in self.vehicle.obstacles:
+        for o in sectors:
             r = o.distance_m * math.tan(o.half_width_rad)
             if leader_p is not None:
                 ang = own_k.psi_rad + o.bearing_rad
@@ -288,7 +301,7 @@ class FormationModule:
                 e = own_k.p_ned_m[1] + o.distance_m * math.sin(ang)
                 if math.hypot(n - leader_p[0], e - leader_p[1]) < self.cfg.params.r_airship_m * 2.0 + r:
                     continue
-            out.append(Obstacle.seen(o.bearing_rad, o.distance_m + r, r))
+            out.append(Obstacle.seen(o.bearing_rad, o.distance_m + r, r, self._closing.get(id(o))))
         return out
 
     def _lead_tick(self, t_s: float, dt: float, own: OwnState, obstacles: list[Obstacle]) -> None:
