@@ -16,7 +16,7 @@ SCENARIOS = Path(__file__).resolve().parents[2] / "configs" / "scenarios"
 pytestmark = pytest.mark.slow
 
 
-@pytest.mark.parametrize("name", ["paper_fig7", "paper_fig8"])
+@pytest.mark.parametrize("name", ["paper_fig7", "paper_fig8", "paper_fig6"])
 def test_paper_scenario_meets_its_success_criteria(name, tmp_path) -> None:
     sc = load_scenario(SCENARIOS / f"{name}.yaml")
     result, report = run_scenario(sc, tmp_path, speedup=None, port_offset=6000, quiet=True)
