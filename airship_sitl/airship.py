@@ -18,7 +18,9 @@ import numpy as np
 from airship_sitl.control import lowlevel as ll
 from airship_sitl.control.lowlevel import LowLevelController, Measured
 from airship_sitl.control.references import Idle, Reference
+from airship_sitl.environment.paper_mode import NoDisturbance
 from airship_sitl.environment.protocols import BodyDisturbance, WindField
+from airship_sitl.environment.shear import CalmAir
 from airship_sitl.physics import dynamics as dyn
 from airship_sitl.physics.gnc import Rquat, euler2q
 from airship_sitl.physics.params import AirshipModel, load_airship_model
@@ -51,6 +53,9 @@ class Airship:
         self.dt_s = float(dt_s)
         self.wind = wind
         self.disturbance = disturbance
+        # CalmAir and NoDisturbance are zeros: skip their per-step Python calls (exact types only)
+        self._calm = wind is None or type(wind) is CalmAir
+        self._no_disturbance = disturbance is None or type(disturbance) is NoDisturbance
         self.controller = LowLevelController(model)
         # its compiled twin's vectors (control/lowlevel.py compiled_update): one call per step
         self._gains = ll.gain_vector(self.controller)
@@ -82,12 +87,12 @@ class Airship:
         self.x[dyn.IX_P:dyn.IX_P + 3] = p_ned_m
         self.x[dyn.IX_Q:dyn.IX_Q + 4] = euler2q(0.0, 0.0, float(yaw_rad))
         self.controller.reset()
-        ll._reset_c(self._loop)
+        ll.reset_loop_state(self._loop)
         self._wind_now = self._wind_at(self.x[0:3], self.t_s)
         self._observe(_ZERO3, 0.0)
 
     def _wind_at(self, p: np.ndarray, t: float) -> np.ndarray:
-        if self.wind is None:
+        if self._calm:
             return _ZERO3
         return np.asarray(self.wind.wind_ned(p, t), dtype=float)
 
@@ -129,7 +134,7 @@ class Airship:
         one compiled call."""
         ll.encode_reference(reference, self._ref)
         tau_d = self._tau_disturbance()
-        if self.wind is None:  # calm air: the observation in the same compiled call
+        if self._calm:  # calm air: the observation in the same compiled call
             self.x, o, self._saturated = ll.closed_loop_step_calm(
                 self.x, self._ref, self._loop, self._gains, self._obs, tau_d, self.dt_s, self._u_cmd,
                 *self._args)
@@ -150,7 +155,7 @@ class Airship:
         return self._advance(v_before)
 
     def _tau_disturbance(self) -> np.ndarray:
-        if self.disturbance is None:
+        if self._no_disturbance:
             return _ZERO6
         o = self._obs
         R = Rquat(self.x[dyn.IX_Q:dyn.IX_Q + 4])

@@ -104,10 +104,21 @@ def _warm_up(scratch) -> None:
     happens before "ready" and never stalls the link loop (a stall > 0.5 s times MAVSDK out)."""
     from airship_sitl.control.references import HeadingSpeedAltitude, Idle, PositionTarget, VelocityTarget
 
+    import numpy as np
+
+    from airship_sitl.control import lowlevel as ll
+    from airship_sitl.physics import dynamics as dyn
+
     for ref in (Idle(), PositionTarget((20.0, 0.0, -10.0), None, None), VelocityTarget((1.0, 0.0, 0.1), 0.0, 0.0),
                 HeadingSpeedAltitude(0.1, 1.0, 10.0, 0.01, 0.0, 0.1), PositionTarget((0.0, 0.0, 0.0), None, 0.5)):
         for _ in range(3):
             scratch.step(ref)
+    # The windy path's kernels (wind and disturbance arrays are writable there), on copies: the
+    # scratch airship has no wind, and the real one's wind objects must not be stepped.
+    for vw, tau in ((np.zeros(3), np.zeros(6)), (np.zeros(3), scratch._tau_disturbance())):
+        ll.closed_loop_rk4(scratch.x.copy(), scratch._ref.copy(), scratch._loop.copy(), scratch._gains,
+                           scratch._obs, vw, tau, scratch.dt_s, np.zeros(4), *scratch._args)
+        dyn.observe(scratch.x, vw, scratch._obs[dyn.O_V:dyn.O_V + 3], scratch.dt_s, *scratch._obs_args)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

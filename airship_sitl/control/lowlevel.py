@@ -316,6 +316,13 @@ def encode_reference(ref: Reference, out: np.ndarray) -> None:
         raise TypeError(f"unsupported reference {ref!r}")
 
 
+def reset_loop_state(S: np.ndarray) -> None:
+    """LowLevelController.reset on the loop state vector (in Python: one compiled entry point
+    less to load at start-up)."""
+    S[:] = 0.0
+    S[S_MODE] = -1.0
+
+
 def gain_vector(c: LowLevelController) -> np.ndarray:
     """The gains and limits of `c` as the vector `compiled_update` reads."""
     g = np.empty(NGAIN)

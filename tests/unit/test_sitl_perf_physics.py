@@ -12,6 +12,8 @@ import pytest
 from airship_sitl.airship import Airship
 from airship_sitl.control.references import HeadingSpeedAltitude, Idle, PositionTarget, VelocityTarget
 from airship_sitl.environment.config import WindConfig, build_environment
+from airship_sitl.environment.paper_mode import NoDisturbance
+from airship_sitl.environment.shear import CalmAir
 
 
 def _python_step(a: Airship, ref) -> None:
@@ -61,3 +63,20 @@ def test_compiled_step_flies_the_python_controllers_trajectory(as800, wind) -> N
     for i, (r, g) in enumerate(zip(ref_traj, got)):
         assert np.array_equal(r, g), (i, np.max(np.abs(r - g)))
     assert math.isfinite(float(got[-2][0]))
+
+
+class _CalledCalm(CalmAir):
+    """CalmAir that the airship does not recognise as calm: its wind_ned is called every step."""
+
+
+class _CalledNoDisturbance(NoDisturbance):
+    """NoDisturbance that the airship does call every step."""
+
+
+def test_calm_air_objects_take_the_fast_path_and_fly_as_when_called(as800) -> None:
+    fast = Airship(as800, p0_ned_m=(0.0, 0.0, -30.0), yaw0_rad=0.2, wind=CalmAir(), disturbance=NoDisturbance())
+    called = Airship(as800, p0_ned_m=(0.0, 0.0, -30.0), yaw0_rad=0.2, wind=_CalledCalm(),
+                     disturbance=_CalledNoDisturbance())
+    assert fast._calm and fast._no_disturbance and not called._calm and not called._no_disturbance
+    for r, g in zip(_fly(called, compiled=False), _fly(fast, compiled=True)):
+        assert np.array_equal(r, g)
