@@ -174,10 +174,11 @@ def latencies(
     pairs: list[tuple[int, int]],
     port_of: dict[int, int],
     quantum_ms: int,
-    lag_ticks: int = 0,
+    lag_ticks: int = 1,
 ) -> tuple[list[float], dict]:
     """Latency samples (ms) of every (leader, follower) pair: L(k) of the leader -> the
-    follower's setpoint of tick k + lag_ticks (see the module docstring)."""
+    follower's setpoint of tick k + lag_ticks (see the module docstring; measure() passes 0 for
+    modules with leader sync "tick", 1 for "previous")."""
     sp_by_port: dict[int, list[tuple[int, int]]] = {}
     for t, port, tb in setp_ev:
         sp_by_port.setdefault(port, []).append((t, tb))
