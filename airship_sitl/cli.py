@@ -234,7 +234,11 @@ def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus
             others = OtherAirships(bus, args.id, LocalFrame(cfg.origin))
             stack.callback(others.close)
             # a snapshot each tick, converted only when the obstacle sensor looks (2 Hz)
-            on_step = lambda f: f.set_other_airships(others.snapshot())  # noqa: E731
+            if args.clock == "lockstep":
+                on_step = lambda f: f.set_other_airships(  # noqa: E731
+                    others.snapshot(before_ms=int(round(sim_clock.now() * 1000.0))))
+            else:
+                on_step = lambda f: f.set_other_airships(others.snapshot())  # noqa: E731
 
     scheme = {
         "gcs": (ports.gcs_remote, ports.gcs_local),

@@ -60,27 +60,33 @@ class OtherAirships:
         self.own_id = own_id
         self.frame = frame
         self._lock = threading.Lock()
-        self._raw: dict[int, tuple[int, float, float, float]] = {}
+        self._raw: dict[int, list[tuple[int, tuple[int, float, float, float]]]] = {}
         self._ned: dict[int, tuple[int, tuple[float, float, float]]] = {}
-        self._sub = bus.subscribe_all_mavlink(self._on_frames)
+        self._sub = bus.subscribe_all_mavlink_stamped(self._on_frames)
 
-    def _on_frames(self, sysid: int, frames: bytes) -> None:
+    def _on_frames(self, sysid: int, frames: bytes, stamp: int | None) -> None:
         if sysid == self.own_id:
             return
         g = newest_global_position(frames)
         if g is not None:
             with self._lock:
-                self._raw[sysid] = g
+                hist = self._raw.setdefault(sysid, [])
+                hist.append((-(2**63) if stamp is None else stamp, g))
+                del hist[:-4]
 
     def positions_ned(self) -> dict[int, tuple[float, float, float]]:
         """Newest local-NED position (m) of every other airship heard from."""
         return self.snapshot()()
 
-    def snapshot(self) -> Callable[[], dict[int, tuple[float, float, float]]]:
+    def snapshot(self, before_ms: int | None = None) -> Callable[[], dict[int, tuple[float, float, float]]]:
         """The newest samples as of now; the returned callable converts them to local NED (m)
         when called, so a caller that needs them only sometimes pays only then."""
         with self._lock:
-            raw = dict(self._raw)
+            raw = {}
+            for k, hist in self._raw.items():
+                ok = [g for st, g in hist if before_ms is None or st < before_ms]
+                if ok:
+                    raw[k] = ok[-1]
         return lambda: self._to_ned(raw)
 
     def _to_ned(self, raw: dict[int, tuple[int, float, float, float]]) -> dict[int, tuple[float, float, float]]:

@@ -89,6 +89,11 @@ class TickPacer:
             self.ticks.ack()
             self._ticked = False
 
+    @property
+    def held(self) -> bool:
+        """The last wait timed out: the clock is held (or paused) and no tick was stepped."""
+        return not self._ticked
+
 
 class Runner:
     """Owns the links of one FlightController and runs its loop until `stop()` returns True."""
@@ -145,6 +150,12 @@ class Runner:
 
     def step_once(self) -> None:
         t = self.pacer.wait(self._io)
+        if getattr(self.pacer, "held", False):
+            # The clock is held: whoever reads the .tlogs now (a test, the report) sees all
+            # that was sent up to the hold, not what the 1 s flush period left in the buffer.
+            for link in self._socks:
+                if link.codec.tlog is not None:
+                    link.codec.tlog.flush()
         self._count_errors()
         self.fc.advance_to(t)
         if self.on_step is not None:

@@ -33,6 +33,13 @@ class TlogWriter:
             self._f.flush()
             self._last_flush = now
 
+    def flush(self) -> None:
+        """Write out what is buffered (the runner calls this while the clock is held, so a
+        reader of the file sees every frame sent up to the hold)."""
+        if self._f is not None:
+            self._f.flush()
+            self._last_flush = time.monotonic()
+
     def close(self) -> None:
         if self._f is not None:
             self._f.flush()

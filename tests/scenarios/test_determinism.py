@@ -2,18 +2,15 @@
 sample (issue 5).
 
 The ground-station steps happen as `airship-swarm run` does them (airship_swarm.run.start_flight):
-the formation set while the clock runs (the modules only store it), then the mission upload, arming
+the formation set while the ground station steps the clock (the modules only store it), then the mission upload, arming
 and modes with the clock held at one sim time, so wall time cannot shift the start of the flight.
 Each run's tracks come from its GCS-link .tlogs.
 
-Known open cause (in the SITL): its obstacle sensor reads the other airships' positions in its
-work phase, while the modules publish theirs (airship_sitl/cli.py on_step,
-swarm_io.OtherAirships), so a SITL sees another airship one tick older or newer depending on
-timing: OBSTACLE_DISTANCE differs between runs from t = 6 s. Here that moved the tracks in 1 of 6
-runs (1.1 cm at t = 32 s, once the contact tracker weighs sensed airships by closing speed); in
-Fig. 7 the tracks part from t = 10 s. Taking, in lockstep, each airship's newest sample stamped
-before the current tick (SwarmBus.subscribe_all_mavlink_stamped) made two full Fig. 7 runs
-bit-identical; until the SITL does that this card may fail, hence xfail (not strict).
+The SITL's obstacle sensor, which sees the other airships, takes in lockstep each airship's
+newest position sample stamped before the current tick (swarm_io.OtherAirships.snapshot
+before_ms): reading whatever had arrived made the sensor see another airship one tick older or
+newer depending on timing (OBSTACLE_DISTANCE differed between runs from t = 6 s, the tracks of
+this card by 1.1 cm in 1 run of 6, of Fig. 7 from t = 10 s).
 """
 
 from __future__ import annotations
@@ -30,9 +27,6 @@ FLY_TO_S = 35.0          # sim s: 30 s of flight, the follower closing up on its
 
 pytestmark = pytest.mark.slow
 
-SITL_SENSOR_RACE = ("the SITL's obstacle sensor reads other airships' positions whenever they "
-                    "arrive (airship_sitl/swarm_io.OtherAirships); see the module docstring")
-
 
 def _fly(flight, port_offset: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
     f = flight(PAIR, port_offset=port_offset)
@@ -48,7 +42,6 @@ def _fly(flight, port_offset: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         f.close()
 
 
-@pytest.mark.xfail(strict=False, reason=SITL_SENSOR_RACE)
 def test_two_runs_with_the_same_seed_fly_the_same_tracks(flight) -> None:
     a = _fly(flight, 0)
     b = _fly(flight, 0)
