@@ -63,8 +63,13 @@ class Flight:
     """One scenario's swarm under test; see the module docstring."""
 
     def __init__(self, scenario: Scenario, run_dir: Path, *, speedup: Optional[float] = None,
-                 port_offset: int = 0, tolerate_lost: bool = True) -> None:
+                 port_offset: int = 0, tolerate_lost: bool = True,
+                 hold_at_s: Optional[float] = None) -> None:
+        """hold_at_s: the clock runs from launch to this sim time and holds there (0: nothing
+        ticks before the test's first step, for a reproducible flight); None: it runs freely, so
+        tools outside the harness (airship-gcs, MAVProxy) find the modules ticking."""
         self.scenario = scenario
+        self.hold_at_s = hold_at_s
         self.run_dir = run_dir
         self.tlog_dir = run_dir / "tlogs"
         self.tlog_dir.mkdir(parents=True, exist_ok=True)
@@ -77,7 +82,7 @@ class Flight:
     # -- lifecycle --------------------------------------------------------------------------
 
     def launch(self) -> "Flight":
-        self.swarm.start(hold_at_s=0.0)
+        self.swarm.start(hold_at_s=self.hold_at_s)
         return self
 
     def close(self) -> None:

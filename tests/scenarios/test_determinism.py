@@ -29,7 +29,7 @@ pytestmark = pytest.mark.slow
 
 
 def _fly(flight, port_offset: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    f = flight(PAIR, port_offset=port_offset)
+    f = flight(PAIR, port_offset=port_offset, hold_at_s=0.0)
     try:
         f.upload_formations()
         f.run_until(START_AT_S)
