@@ -105,6 +105,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     t = clock.wait_tick(timeout_s=1.0)
                 except LockstepError as exc:
                     if "timeout" in type(exc).__name__.lower():
+                        # The clock is held (a ground-station step, a paused swarm): keep telling
+                        # monitors the module is alive; its state does not change while held.
+                        module.publish_status(clock.now())
                         continue
                     log.warning("clock: %s", exc)
                     break

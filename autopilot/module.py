@@ -390,6 +390,10 @@ class FormationModule:
         refs = self.controller.step(dt, own, leader, obstacles, self._noise())
         self._send(t_s, refs)
 
+    def publish_status(self, t_s: float) -> None:
+        """Publish the status now (sim time t_s), e.g. while the clock is held."""
+        self.transport.publish_status(self.status_dict(t_s))
+
     def status_dict(self, t_s: float) -> dict:
         """Status for the launcher's table (JSON-ready)."""
         st, v = self.status, self.vehicle

@@ -1,0 +1,39 @@
+"""A held lockstep clock is not a lost module: while nothing ticks (a ground-station step, a
+paused swarm) every formation module keeps publishing its status on Zenoh, so `airship-gcs status`
+and the launcher's table show it alive."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from autopilot.transport import status_key
+
+PAIR = Path(__file__).parent / "data" / "pair_column.yaml"
+
+pytestmark = pytest.mark.slow
+
+
+def test_modules_report_while_the_clock_is_held(flight) -> None:
+    f = flight(PAIR, port_offset=4000, hold_at_s=0.0)
+    got: dict[int, list[float]] = {}
+    lock = threading.Lock()
+
+    def on(sample) -> None:
+        st = json.loads(sample.payload.to_bytes())
+        with lock:
+            got.setdefault(int(st["id"]), []).append(time.monotonic())
+
+    sub = f.swarm.bus.session.declare_subscriber(status_key(f.swarm.bus.swarm_id, "*"), on)
+    try:
+        time.sleep(4.0)
+    finally:
+        sub.undeclare()
+    assert f.t_s == 0.0                       # nothing ticked: the clock was held throughout
+    assert set(got) == {1, 2}
+    for i, stamps in got.items():
+        assert len(stamps) >= 2, (i, stamps)  # about one a second, judged by monitors in 5 s
