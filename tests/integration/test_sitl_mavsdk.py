@@ -5,6 +5,7 @@ download / run with progress, offboard velocity control. --speedup makes flights
 from __future__ import annotations
 
 import asyncio
+import gc
 import math
 import time
 
@@ -56,6 +57,13 @@ def run(coro_fn, sitl):
             system = await mavsdk.first_autopilot(timeout_s=15.0)
             assert system is not None, "MAVSDK found no autopilot"
             await coro_fn(system)
+            # MAVSDK aborts the whole process when a System or plugin outlives its Mavsdk
+            # (mavlink/MAVSDK#3057): it did once in CI, a plugin's __del__ running on an executor
+            # thread while Mavsdk was being destroyed. The executor threads drop their last
+            # references just after the awaited calls return; release everything here first.
+            del system
+            await asyncio.sleep(0.2)
+            gc.collect()
     asyncio.run(main())
 
 
