@@ -36,6 +36,15 @@ import zenoh
 
 log = logging.getLogger(__name__)
 
+STAMPLESS = -(2**63)
+"""Stamp given to a position sample without one (a publisher that does not stamp): older than
+any tick."""
+
+
+def stamp_of(t_s: float) -> int:
+    """The stamp of the tick at sim time t_s (s): its sim time in whole ms (publish_mavlink)."""
+    return int(round(t_s * 1000.0))
+
 KEY_ROOT = "airswarm"
 MAVLINK_ENCODING = zenoh.Encoding.APPLICATION_OCTET_STREAM.with_schema("mavlink2")
 _SWARM_ID_RE = re.compile(r"^[A-Za-z0-9_\-]+$")

@@ -226,6 +226,8 @@ def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus
     fc = FlightController(airship, sim_clock, cfg, link_clock=link_clock, params=params)
     on_step = None
     if bus is not None:
+        from airship_common.bus import stamp_of
+
         try:
             from airship_sitl.swarm_io import OtherAirships
         except ImportError as e:
@@ -236,7 +238,7 @@ def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus
             # a snapshot each tick, converted only when the obstacle sensor looks (2 Hz)
             if args.clock == "lockstep":
                 on_step = lambda f: f.set_other_airships(  # noqa: E731
-                    others.snapshot(before_ms=int(round(sim_clock.now() * 1000.0))))
+                    others.snapshot(before_ms=stamp_of(sim_clock.now())))
             else:
                 on_step = lambda f: f.set_other_airships(others.snapshot())  # noqa: E731
 

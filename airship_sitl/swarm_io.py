@@ -11,7 +11,7 @@ from typing import Callable
 
 import numpy as np
 
-from airship_common.bus import SwarmBus
+from airship_common.bus import STAMPLESS, SwarmBus
 from airship_common.config import load_yaml_model
 from airship_sitl.environment.config import WindConfig, build_environment
 from airship_sitl.fc.geo import LocalFrame
@@ -71,7 +71,7 @@ class OtherAirships:
         if g is not None:
             with self._lock:
                 hist = self._raw.setdefault(sysid, [])
-                hist.append((-(2**63) if stamp is None else stamp, g))
+                hist.append((STAMPLESS if stamp is None else stamp, g))
                 del hist[:-4]
 
     def positions_ned(self) -> dict[int, tuple[float, float, float]]:

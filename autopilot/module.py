@@ -36,12 +36,13 @@ from typing import Optional
 import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
+from airship_common.bus import STAMPLESS, stamp_of
 from airship_common.mavlink_ids import MAV_CMD_FORMATION_SWITCH
 from autopilot.controller import (ControllerParams, FormationController, LeaderState, Obstacle,
                                   OwnState, Target)
 from autopilot.proximity import ContactTracker
 from autopilot.formation_set import FormationSet, FormationSetError, ack_payload, upload_id_of
-from autopilot.transport import STAMPLESS, FormationTransport, stamp_of
+from autopilot.transport import FormationTransport
 from autopilot.vehicle import Kinematics, KinematicsDecoder, VehicleLink
 
 log = logging.getLogger(__name__)
@@ -60,7 +61,7 @@ REST_SPEED_MPS = 0.3   # below this ground speed a holding follower takes its po
 class ModuleConfig:
     airship_id: int
     leader_timeout_s: float = 3.0     # sim s without a leader sample before holding position
-    seed: int = 0                     # heading-noise seed (combined with the airship id and tick)
+    seed: int = 0                     # heading-noise seed (combined with the airship id)
     params: ControllerParams = ControllerParams()
     leader_sync: str = "tick"         # "tick": the leader's sample of this tick; "previous": of the last
     leader_wait_s: float = 1.0        # wall s a follower waits at most for its leader's sample
@@ -260,7 +261,7 @@ class FormationModule:
         own_k = v.kinematics()
         if t_s - self._last_status_t >= 1.0:
             self._last_status_t = t_s
-            self.transport.publish_status(self.status_dict(t_s))
+            self.publish_status(t_s)
         if own_k is None or self.controller is None or dt is None or dt <= 0.0:
             return
         if not v.armed:

@@ -19,20 +19,11 @@ from collections import deque
 from collections.abc import Iterable
 from typing import Optional
 
-from airship_common.bus import SwarmBus, Subscription, swarm_prefix
+from airship_common.bus import STAMPLESS, SwarmBus, Subscription, stamp_of, swarm_prefix
 from autopilot.formation_set import ack_key
-
-STAMPLESS = -(2**63)
-"""Stamp given to a sample without one (a publisher that does not stamp): older than any tick."""
-
 
 def status_key(swarm_id: str, airship_id: int | str) -> str:
     return f"{swarm_prefix(swarm_id)}/status/{airship_id}"
-
-
-def stamp_of(t_s: float) -> int:
-    """The stamp of the tick at sim time t_s (s): its sim time in whole ms."""
-    return int(round(t_s * 1000.0))
 
 
 class FormationTransport:
@@ -117,10 +108,6 @@ class FormationTransport:
         self._leader_id = leader_id
         if leader_id is not None and leader_id not in self._peer_subs:
             self.watch([*self._peer_subs, leader_id])
-
-    @property
-    def watched(self) -> frozenset[int]:
-        return frozenset(self._peer_subs)
 
     # -- reading ----------------------------------------------------------------------------
 

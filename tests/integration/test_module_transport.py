@@ -12,10 +12,10 @@ from collections.abc import Iterator
 import pytest
 import zenoh
 
-from airship_common.bus import SwarmBus
+from airship_common.bus import SwarmBus, stamp_of
 from airship_common.zenoh_config import free_tcp_port, open_client, open_router
 from autopilot.module import ModuleConfig
-from autopilot.transport import FormationTransport, stamp_of
+from autopilot.transport import FormationTransport
 
 SWARM = "test-module-transport"
 LEADER, FOLLOWER = 1, 2
