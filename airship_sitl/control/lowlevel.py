@@ -340,14 +340,9 @@ def gain_vector(c: LowLevelController) -> np.ndarray:
 _JIT = dict(cache=True, nogil=True)
 
 
-@njit(**_JIT)
-def _ssa_c(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-@njit(**_JIT)
-def _clip_c(x: float, lo: float, hi: float) -> float:
-    return lo if x < lo else hi if x > hi else x
+# The compiled controller uses the Python controller's own helpers, compiled.
+_ssa_c = njit(**_JIT)(_ssa)
+_clip_c = njit(**_JIT)(_clip)
 
 
 @njit(**_JIT)

@@ -32,6 +32,11 @@ class Pacer(Protocol):
         """Called after the step's output was sent."""
         ...
 
+    @property
+    def held(self) -> bool:
+        """The last wait stepped nothing: the clock is held (lockstep) or never is (real time)."""
+        ...
+
 
 class RealTimePacer:
     """Sim time from a clock that runs by itself (WallClock with its speedup)."""
@@ -54,6 +59,10 @@ class RealTimePacer:
 
     def done(self) -> None:
         pass
+
+    @property
+    def held(self) -> bool:
+        return False
 
 
 class TickPacer:
@@ -150,7 +159,7 @@ class Runner:
 
     def step_once(self) -> None:
         t = self.pacer.wait(self._io)
-        if getattr(self.pacer, "held", False):
+        if self.pacer.held:
             # The clock is held: whoever reads the .tlogs now (a test, the report) sees all
             # that was sent up to the hold, not what the 1 s flush period left in the buffer.
             for link in self._socks:
