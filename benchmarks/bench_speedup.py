@@ -129,6 +129,7 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
         stats = lockstep_stats(swarm.master)
         clock_wall_s = stats["wall_time_s"]
     wall_stopped = time.monotonic()
+    cpu = per_kind(samples, clock_wall_s, started)
     report = build_report(sc, tlogs, out_dir)
     wall_end = time.monotonic()
     out = {
@@ -149,10 +150,9 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
         },
         "lockstep": stats,
         "mean_round_trip_ms": round(1e3 * stats["mean_round_trip_s"], 3),
-        "cpu_per_process_type": per_kind(samples, clock_wall_s, started),
+        "cpu_per_process_type": cpu,
         "cpu_ms_per_tick_per_process": {
-            k: round(1e3 * v["cpu_s_mean"] / max(1, stats["ticks"]), 3)
-            for k, v in per_kind(samples, clock_wall_s, started).items()
+            k: round(1e3 * v["cpu_s_mean"] / max(1, stats["ticks"]), 3) for k, v in cpu.items()
         },
         "cpu_start_up_per_process_type": per_kind(started, wall_started - wall0),
         "load_avg_before": [round(x, 2) for x in load_before],

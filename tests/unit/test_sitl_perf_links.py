@@ -13,6 +13,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from airship_common.tlog import read_tlog
 from airship_sitl.links import udp
 from airship_sitl.links.tlog import TlogWriter
 from airship_sitl.links.udp import MAX_DATAGRAM_BYTES, MavlinkCodec, UdpLink
@@ -33,14 +34,20 @@ def test_frames_from_a_shared_payload_are_byte_identical_to_pymavlink() -> None:
     msgs = _msgs()
     first, second = MavlinkCodec(3), MavlinkCodec(3)
     second.mav.seq = 200
+    def not_again(*_a, **_k):
+        raise AssertionError("the payload was packed again")
+
     for m in msgs:
         a = first.encode(m, payloads)
+        m.pack = not_again                        # the second link must use the cached payload
         b = second.encode(m, payloads)           # header and CRC only: payload from the cache
         ref = mav.MAVLink(None, srcSystem=3, srcComponent=1)
         ref.seq = (second.mav.seq - 1) % 256
-        assert b == bytes(m.pack(ref))
-        assert a[10:] != b"" and a[4] != b[4]    # each link its own sequence number
+        assert b == bytes(type(m).pack(m, ref))
+        assert a[4] != b[4]                      # each link its own sequence number
     assert len(payloads) == len(msgs)
+    for m in msgs:
+        del m.pack
     assert [m.get_type() for m in MavlinkCodec(9).decode(b"".join(second.encode(m, payloads) for m in msgs))] == [
         m.get_type() for m in msgs]
 
@@ -98,10 +105,17 @@ def test_a_target_without_listener_is_probed_and_found_once_it_listens(tmp_path,
     tlog = TlogWriter(tmp_path / "gcs.tlog")
     link = UdpLink("gcs", MavlinkCodec(3, tlog=tlog), ("127.0.0.1", 0), ("127.0.0.1", port), skip_dead=True)
     always = UdpLink("companion", MavlinkCodec(3), ("127.0.0.1", 0), ("127.0.0.1", port))
+    batches = 0
+
+    def send_gcs() -> None:
+        nonlocal batches
+        link.send_batch(_msgs()[1:3], {})
+        batches += 1
+
     try:
         for _ in range(20):                          # no heartbeat in these batches
             always.send_batch(_msgs()[1:3], {})
-            link.send_batch(_msgs()[1:3], {})
+            send_gcs()
             time.sleep(0.005)
         c = link.codec.counters
         assert ("127.0.0.1", port) in link.dead
@@ -114,20 +128,21 @@ def test_a_target_without_listener_is_probed_and_found_once_it_listens(tmp_path,
         seen = None
         t0 = time.monotonic()
         while seen is None and time.monotonic() - t0 < 2.0:
-            link.send_batch(_msgs()[1:3], {})
+            send_gcs()
             try:
                 seen = gcs.recv(65535)
             except socket.timeout:
                 pass
         assert seen is not None and time.monotonic() - t0 < 0.5
         for _ in range(5):                           # and from then on every batch
-            link.send_batch(_msgs()[1:3], {})
+            send_gcs()
             assert len(MavlinkCodec(9).decode(gcs.recv(65535))) == 2
         gcs.close()
     finally:
         link.close()
         always.close()
-    assert tlog.frames == link.codec.counters.tx_frames      # skipped frames are still recorded
+    # every frame is in the file, those never sent to the port without listener too
+    assert sum(1 for _ in read_tlog(tlog.path)) == 2 * batches > 2 * link.codec.counters.tx_datagrams
 
 
 def test_a_heartbeat_always_probes_a_target_without_listener() -> None:
