@@ -347,30 +347,43 @@ class SwarmBus:
         recv = _VersionedReceiver(lambda p, _v: callback(p), "formation set")
         return self._subscribe_versioned(formation_set_key(self.swarm_id), recv)
 
-    def put_active_formation(self, index: int, seq: int) -> None:
-        """Publish that formation ``index`` is active; ``seq`` increases with every switch."""
+    def put_active_formation(self, index: int, seq: int, stamp_ms: int | None = None) -> None:
+        """Publish that formation ``index`` is active; ``seq`` increases with every switch.
+        ``stamp_ms``: the sim tick of the switch (stamp_of), so that lockstep receivers of the
+        same phase act on it at the next tick whoever runs first."""
         if isinstance(index, bool) or not isinstance(index, int) or index < 0:
             raise ValueError(f"formation index must be an int >= 0, got {index!r}")
         if isinstance(seq, bool) or not isinstance(seq, int):
             raise ValueError(f"seq must be an int, got {seq!r}")
-        payload = json.dumps({"index": index, "seq": seq}).encode()
+        d = {"index": index, "seq": seq}
+        if stamp_ms is not None:
+            d["t_ms"] = int(stamp_ms)
+        payload = json.dumps(d).encode()
         self._put_versioned(formation_active_key(self.swarm_id), payload, seq)
 
     def get_active_formation(self, timeout_s: float = 2.0) -> tuple[int, int] | None:
         """(index, seq) of the newest active formation anyone serves, or None."""
         got = self._get_versioned(formation_active_key(self.swarm_id), timeout_s)
-        return None if got is None else _decode_active(got[0])
+        decoded = None if got is None else _decode_active(got[0])
+        return None if decoded is None else decoded[:2]
 
-    def subscribe_active_formation(self, callback: Callable[[int, int], None]) -> Subscription:
-        """Call ``callback(index, seq)`` with the current active formation and every newer one."""
+    def subscribe_active_formation(self, callback: Callable[..., None], *,
+                                   stamped: bool = False) -> Subscription:
+        """Call ``callback(index, seq)`` with the current active formation and every newer one;
+        ``stamped``: ``callback(index, seq, stamp_ms)`` (STAMPLESS when the publisher gave none),
+        called on zenoh's receive thread in arrival order with the lockstep ticks (keep it short)."""
 
         def on_value(payload: bytes, _version: int) -> None:
             decoded = _decode_active(payload)
-            if decoded is not None:
+            if decoded is None:
+                return
+            if stamped:
                 callback(*decoded)
+            else:
+                callback(*decoded[:2])
 
         recv = _VersionedReceiver(on_value, "active formation")
-        return self._subscribe_versioned(formation_active_key(self.swarm_id), recv)
+        return self._subscribe_versioned(formation_active_key(self.swarm_id), recv, direct=stamped)
 
     # -- lifecycle --------------------------------------------------------------------------
 
@@ -439,11 +452,15 @@ class SwarmBus:
                 best = (s.payload.to_bytes(), v)
         return best
 
-    def _subscribe_versioned(self, key: str, recv: _VersionedReceiver) -> Subscription:
+    def _subscribe_versioned(self, key: str, recv: _VersionedReceiver,
+                             direct: bool = False) -> Subscription:
         # Subscribe before querying: a value put in between arrives on one path or the other,
         # and the version check drops whichever copy comes second.
+        def on_sample(s: zenoh.Sample) -> None:
+            recv.offer(s.payload.to_bytes(), _decode_version(s.attachment))
+
         sub = self.session.declare_subscriber(
-            key, lambda s: recv.offer(s.payload.to_bytes(), _decode_version(s.attachment))
+            key, zenoh.handlers.Callback(on_sample, indirect=False) if direct else on_sample
         )
         handle = self._track(Subscription([sub], self._untrack))
         got = self._get_versioned(key, timeout_s=2.0)
@@ -452,10 +469,11 @@ class SwarmBus:
         return handle
 
 
-def _decode_active(payload: bytes) -> tuple[int, int] | None:
+def _decode_active(payload: bytes) -> tuple[int, int, int] | None:
+    """(index, seq, stamp_ms or STAMPLESS) of an active-formation payload."""
     try:
         d = json.loads(payload)
-        return int(d["index"]), int(d["seq"])
+        return int(d["index"]), int(d["seq"]), int(d.get("t_ms", STAMPLESS))
     except (ValueError, KeyError, TypeError):
         log.warning("ignoring malformed active-formation payload %r", payload[:80])
         return None

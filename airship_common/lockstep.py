@@ -19,12 +19,17 @@ when the next tick arrives there, and with the ``drained()`` barrier (two-phase 
 default) nothing a peer sends for tick k can be read while inputs for tick k are collected.
 ``LockstepMaster(two_phase=False)`` halves the per-tick overhead for participants that do not
 exchange messages with each other (or that tag them with the sim time and hold back early ones).
+``phases=("sitl", "autopilot")`` steps each tick in groups, in that order: a participant joins
+for one phase (``LockstepClock(..., phase="sitl")``) and gets that phase's ticks on
+``clock/tick/<phase>``; the next phase's tick goes out when every participant of the previous one
+acknowledged (docs/transport.md, "Phases").
 
 Free-running (one process, no master): ``FreeRunningClock`` offers the same
 ``wait_tick``/``drained``/``ack``/``now`` API, pacing ticks against the wall clock
 (airship_common.clock.WallClock).
 
-Keys (under ``airswarm/<swarm>/clock/``): ``tick`` (master -> all), ``ack/<name>`` (participant ->
+Keys (under ``airswarm/<swarm>/clock/``): ``tick`` and ``tick/<phase>`` (master -> the
+participants of a phase), ``ack/<name>`` (participant ->
 master), ``member/<name>`` (participant liveliness token), ``master/<run id hex>`` (master
 liveliness token).
 """
@@ -40,7 +45,7 @@ import struct
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -123,6 +128,17 @@ class TickSource(Protocol):
     def close(self) -> None: ...
 
 
+def _check_phase(phase: str) -> str:
+    if not isinstance(phase, str) or (phase and not _NAME_RE.match(phase)):
+        raise ValueError(f"bad lockstep phase {phase!r}: letters, digits, '_', '-', '.' only")
+    return phase
+
+
+def tick_key(swarm_id: str, phase: str = "") -> str:
+    """Key of the ticks of one phase: ``clock/tick`` (phase "") or ``clock/tick/<phase>``."""
+    return clock_key(swarm_id, "tick", phase) if phase else clock_key(swarm_id, "tick")
+
+
 def _check_name(name: str) -> str:
     if not isinstance(name, str) or not _NAME_RE.match(name):
         raise ValueError(f"bad participant name {name!r}: letters, digits, '_', '-', '.' only")
@@ -179,6 +195,7 @@ class LockstepMaster:
         on_participant_lost: Callable[[str, int], None] | None = None,
         on_behind: Callable[[float], None] | None = None,
         two_phase: bool = True,
+        phases: Sequence[str] = ("",),
     ):
         if not quantum_s > 0.0 or not math.isfinite(quantum_s):
             raise ValueError(f"quantum_s must be positive and finite, got {quantum_s}")
@@ -199,10 +216,16 @@ class LockstepMaster:
         self.on_participant_lost = on_participant_lost
         self.on_behind = on_behind
         self.two_phase = bool(two_phase)
+        self.phases = tuple(_check_phase(p) for p in phases)
+        if not self.phases or len(set(self.phases)) != len(self.phases):
+            raise ValueError(f"phases must be distinct and at least one: {phases!r}")
         self.run_id = random.getrandbits(63)
 
         self._cond = threading.Condition()
         self._members: set[str] = set()
+        self._phase_of: dict[str, str] = {}
+        self._tick_phases: list[str] = []
+        self._phase_i = 0
         self._alive: set[str] = set()
         self._joined: set[str] = set()
         self._leaving: set[str] = set()
@@ -228,7 +251,8 @@ class LockstepMaster:
         self._last_behind_log = -math.inf
 
         s = bus.session
-        self._tick_pub = s.declare_publisher(clock_key(bus.swarm_id, "tick"), **QOS)
+        self._tick_pubs = {p: s.declare_publisher(tick_key(bus.swarm_id, p), **QOS) for p in self.phases}
+        self._tick_pub = self._tick_pubs[self.phases[0]]
         self._ack_sub = s.declare_subscriber(
             clock_key(bus.swarm_id, "ack", "*"),
             zenoh.handlers.Callback(self._on_ack, indirect=False),
@@ -267,8 +291,9 @@ class LockstepMaster:
             self._cond.notify_all()
 
     def _on_ack(self, sample: zenoh.Sample) -> None:
+        payload = sample.payload.to_bytes()
         try:
-            run_id, k, flags = _ACK.unpack(sample.payload.to_bytes())
+            run_id, k, flags = _ACK.unpack_from(payload)
         except struct.error:
             return
         if run_id != self.run_id and not flags & _FLAG_LEAVE:
@@ -284,6 +309,12 @@ class LockstepMaster:
             elif flags & _FLAG_JOIN:
                 if name in self._joined:
                     return
+                phase = payload[_ACK.size:].decode("ascii", "replace")
+                if phase not in self.phases:
+                    log.error("lockstep: %s joined for phase %r, this master ticks %s: ignored",
+                              name, phase, list(self.phases))
+                    return
+                self._phase_of[name] = phase
                 self._joined.add(name)
                 if name in self._alive:
                     self._members.add(name)
@@ -319,7 +350,7 @@ class LockstepMaster:
         """Block until the expected participants registered; returns the registered names."""
         timeout = self.start_timeout_s if timeout_s is None else timeout_s
         deadline = time.monotonic() + timeout
-        self._tick_pub.put(self._rollcall)
+        self._put_all(self._rollcall)
         with self._cond:
             self._wait_until(
                 self._start_condition,
@@ -349,13 +380,18 @@ class LockstepMaster:
         assert k is not None
         deadline = time.monotonic() + self.ack_timeout_s
         with self._cond:
-            if self._draining:
-                self._wait_acks(k, deadline, "drained")
-                self._draining = False
-                self._acked = set()
-                self._phase_msg = _TICK.pack(self.run_id, k, k * self.quantum_s, _FLAG_SEND)
+            while True:
+                if self._draining:
+                    self._wait_acks(k, deadline, "drained")
+                    self._draining = False
+                    self._acked = set()
+                    self._phase_msg = _TICK.pack(self.run_id, k, k * self.quantum_s, _FLAG_SEND)
+                    self._put_unlocked(self._phase_msg)
+                self._wait_acks(k, deadline, "ack")
+                if self._phase_i + 1 >= len(self._tick_phases):
+                    break
+                self._start_phase(self._phase_i + 1)
                 self._put_unlocked(self._phase_msg)
-            self._wait_acks(k, deadline, "ack")
             self._pending_k = None
         now = time.monotonic()
         assert self._wall0 is not None
@@ -391,15 +427,15 @@ class LockstepMaster:
         """Tell participants the run is over (their wait_tick raises ClockStopped)."""
         if self._closed:
             return
-        self._tick_pub.put(_TICK.pack(self.run_id, self._next_k, self._next_k * self.quantum_s,
-                                      _FLAG_STOP))
+        self._put_all(_TICK.pack(self.run_id, self._next_k, self._next_k * self.quantum_s,
+                                 _FLAG_STOP))
 
     def close(self) -> None:
         """Undeclare the master's entities (participants see MasterLost). Does not call stop()."""
         if self._closed:
             return
         self._closed = True
-        undeclare_all((self._token, self._member_sub, self._ack_sub, self._tick_pub))
+        undeclare_all((self._token, self._member_sub, self._ack_sub, *self._tick_pubs.values()))
 
     def __enter__(self) -> LockstepMaster:
         return self
@@ -413,6 +449,11 @@ class LockstepMaster:
         if self._expected_names:
             return self._expected_names <= self._members
         return len(self._members) >= self._expected_n
+
+    def _put_all(self, msg: bytes) -> None:
+        """Publish a message every phase's participants get (roll call, stop)."""
+        for pub in self._tick_pubs.values():
+            pub.put(msg)
 
     def _put_unlocked(self, msg: bytes) -> None:
         """Publish with the condition released, so receive callbacks never wait on a put."""
@@ -510,14 +551,27 @@ class LockstepMaster:
                             lag, t_k, self.speedup,
                         )
         with self._cond:
-            self._required = set(self._members)
-            self._acked = set()
+            present = {self._phase_of.get(m, self.phases[0]) for m in self._members}
+            self._tick_phases = [p for p in self.phases if p in present] or [self.phases[0]]
             self._pending_k = k
-            self._draining = self.two_phase
             self._next_k = k + 1
+            self._start_phase(0)
         self._t_publish = time.monotonic()
-        self._phase_msg = _TICK.pack(self.run_id, k, t_k, _FLAG_TWO_PHASE if self.two_phase else 0)
         self._tick_pub.put(self._phase_msg)
+
+    def _start_phase(self, i: int) -> None:
+        """(condition held) Make phase i of the pending tick current: its participants are the
+        required set, its publisher the one resends go to; the message is in ``_phase_msg``."""
+        k = self._pending_k
+        assert k is not None
+        phase = self._tick_phases[i]
+        self._phase_i = i
+        self._required = {m for m in self._members if self._phase_of.get(m, self.phases[0]) == phase}
+        self._acked = set()
+        self._draining = self.two_phase
+        self._tick_pub = self._tick_pubs[phase]
+        self._phase_msg = _TICK.pack(self.run_id, k, k * self.quantum_s,
+                                     _FLAG_TWO_PHASE if self.two_phase else 0)
 
 
 class LockstepClock:
@@ -534,9 +588,10 @@ class LockstepClock:
     participant without treating it as lost).
     """
 
-    def __init__(self, bus: SwarmBus, name: str, *, t0_s: float = 0.0):
+    def __init__(self, bus: SwarmBus, name: str, *, t0_s: float = 0.0, phase: str = ""):
         self.bus = bus
         self.name = _check_name(name)
+        self.phase = _check_phase(phase)
         self._cond = threading.Condition()
         self._pending: deque[tuple[int, int, float, int]] = deque()
         self._t_s = float(t0_s)
@@ -556,7 +611,7 @@ class LockstepClock:
         s = bus.session
         self._ack_pub = s.declare_publisher(clock_key(bus.swarm_id, "ack", self.name), **QOS)
         self._tick_sub = s.declare_subscriber(
-            clock_key(bus.swarm_id, "tick"),
+            tick_key(bus.swarm_id, self.phase),
             zenoh.handlers.Callback(self._on_tick, indirect=False),
         )
         self._master_sub = s.liveliness().declare_subscriber(
@@ -604,7 +659,7 @@ class LockstepClock:
         if self._closed:
             return
         try:
-            self._ack_pub.put(_ACK.pack(run_id, -1, _FLAG_JOIN))
+            self._ack_pub.put(_ACK.pack(run_id, -1, _FLAG_JOIN) + self.phase.encode("ascii"))
         except zenoh.ZError:
             pass
 

@@ -68,6 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tlog", default=None, help="directory for .tlog files of every link")
     p.add_argument("--tlog-links", default="gcs,api,companion", help="links recorded with --tlog")
     p.add_argument("--speedup", type=float, default=1.0, help="realtime clock: sim time / wall time (> 0)")
+    p.add_argument("--lockstep-phase", default="sitl",
+                   help="the master's phase this SITL steps in (default sitl: before the formation modules)")
     p.add_argument("--clock", choices=["realtime", "lockstep"], default="realtime",
                    help="realtime: paced by --speedup; lockstep: ticks of the swarm's LockstepMaster on --bus")
     p.add_argument("--bus", action="append", default=None,
@@ -216,7 +218,7 @@ def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus
     if args.clock == "lockstep":
         from airship_common.lockstep import LockstepClock, LockstepTimeout
 
-        ticks = LockstepClock(bus, f"sitl-{args.id}")
+        ticks = LockstepClock(bus, f"sitl-{args.id}", phase=args.lockstep_phase)
         stack.callback(ticks.close)
         sim_clock = ticks
         pacer = TickPacer(ticks, timeout_s=0.25, timeout_exc=LockstepTimeout)

@@ -33,6 +33,10 @@ from airship_swarm.scenario import Scenario
 log = logging.getLogger(__name__)
 
 _PR_SET_PDEATHSIG = 1
+LOCKSTEP_PHASES = ("sitl", "autopilot")
+"""Each tick k: every SITL steps its physics to t_k and sends its telemetry, then every formation
+module reads that telemetry (the state at t_k) and sends its setpoint, which the SITL applies
+from t_k on (docs/transport.md, "Phases"). One tick message and one ack per process and tick."""
 
 
 def _die_with_parent() -> None:
@@ -120,7 +124,8 @@ class Swarm:
             names |= {f"sitl-{a.id}", f"autopilot-{a.id}"}
         self.master = LockstepMaster(self.bus, names, self.quantum_s, o.speedup,
                                      ack_timeout_s=30.0, start_timeout_s=timeout_s,
-                                     on_participant_lost=self._on_lost if o.tolerate_lost else None)
+                                     on_participant_lost=self._on_lost if o.tolerate_lost else None,
+                                     phases=LOCKSTEP_PHASES, two_phase=False)
         self._stack.callback(self.master.close)
         env_path = o.run_dir / "environment.yaml"
         env_path.write_text(yaml.safe_dump(wind_config_of(self.scenario)))

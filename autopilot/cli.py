@@ -53,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Zenoh router endpoint (repeatable; default tcp/127.0.0.1:7447)")
     p.add_argument("--swarm", default="default", help="swarm id (Zenoh key prefix)")
     p.add_argument("--clock", choices=["lockstep", "realtime"], default="realtime")
+    p.add_argument("--lockstep-phase", default="autopilot",
+                   help="the master's phase this module steps in (default autopilot: after the SITLs)")
     p.add_argument("--speedup", type=float, default=1.0, help="realtime clock: sim / wall time")
     p.add_argument("--rate", type=float, default=10.0, help="realtime clock: ticks per sim second")
     p.add_argument("--leader-timeout", type=float, default=3.0, help="sim s without leader data before holding")
@@ -97,7 +99,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         vehicle = VehicleLink(url, a.id)
         transport = FormationTransport(bus, a.id)
         module = FormationModule(cfg, vehicle, transport)
-        clock = (LockstepClock(bus, f"autopilot-{a.id}") if a.clock == "lockstep"
+        clock = (LockstepClock(bus, f"autopilot-{a.id}", phase=a.lockstep_phase) if a.clock == "lockstep"
                  else FreeRunningClock(1.0 / a.rate, a.speedup))
         try:
             while not stop["now"]:
@@ -111,9 +113,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         continue
                     log.warning("clock: %s", exc)
                     break
-                module.read_inputs()
                 if isinstance(clock, LockstepClock):
+                    module.read_inputs(t)
                     clock.drained()
+                else:
+                    module.read_inputs()
                 module.tick(t)
                 clock.ack()
         finally:

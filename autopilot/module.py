@@ -195,10 +195,11 @@ class FormationModule:
                         peer.rx_t = t_s
                 peer.decoder.feed(msg)
 
-    def read_inputs(self) -> None:
-        """Phase 1 of a tick: drain the vehicle link and the swarm queues."""
+    def read_inputs(self, t_s: Optional[float] = None) -> None:
+        """Phase 1 of a tick: drain the vehicle link and the swarm queues. ``t_s`` (lockstep:
+        the tick's sim time): what peers stamped at or after it waits for the next tick."""
         self.vehicle.poll()
-        samples, sets, actives, presence = self.transport.take()
+        samples, sets, actives, presence = self.transport.take(None if t_s is None else stamp_of(t_s))
         for payload in sets:
             self._offer_set(payload)
         for index, seq in actives:
@@ -316,7 +317,7 @@ class FormationModule:
             elif item.command == MAV_CMD_FORMATION_SWITCH:
                 index = int(round(item.param1))
                 seq_out = max(self.active_seq, 0) + 1
-                self.transport.announce_switch(index, seq_out)
+                self.transport.announce_switch(index, seq_out, stamp_of(t_s))
                 self._on_switch(index, seq_out)
         self._pending_reached = still if v.mission.count else []
         target = self._current_target()

@@ -42,14 +42,14 @@ class FormationTransport:
         self._newest: dict[int, int] = {}
         self._present: set[int] = set()
         self._sets: deque[bytes] = deque(maxlen=8)
-        self._active: deque[tuple[int, int]] = deque(maxlen=64)
+        self._active: deque[tuple[int, int, int]] = deque(maxlen=64)
         self._presence: deque[tuple[int, bool]] = deque(maxlen=256)
         self._peer_subs: dict[int, Subscription] = {}
         self._leader_id: Optional[int] = None
         bus.declare_presence(airship_id)
         self._subs = [
             bus.subscribe_formation_set(self._on_set),
-            bus.subscribe_active_formation(self._on_active),
+            bus.subscribe_active_formation(self._on_active, stamped=True),
             bus.watch_presence(self._on_presence),
         ]
         self._ack_pub = bus.session.declare_publisher(ack_key(bus.swarm_id, airship_id))
@@ -61,9 +61,9 @@ class FormationTransport:
         with self._cond:
             self._sets.append(bytes(payload))
 
-    def _on_active(self, index: int, seq: int) -> None:
+    def _on_active(self, index: int, seq: int, stamp: int) -> None:
         with self._cond:
-            self._active.append((index, seq))
+            self._active.append((index, seq, stamp))
 
     def _on_presence(self, sysid: int, alive: bool) -> None:
         with self._cond:
@@ -111,17 +111,30 @@ class FormationTransport:
 
     # -- reading ----------------------------------------------------------------------------
 
-    def take(self) -> tuple[dict[int, list[tuple[int, bytes]]], list[bytes], list[tuple[int, int]],
-                            list[tuple[int, bool]]]:
+    def take(self, before: Optional[int] = None
+             ) -> tuple[dict[int, list[tuple[int, bytes]]], list[bytes], list[tuple[int, int]],
+                        list[tuple[int, bool]]]:
         """Everything queued since the last call: ({sysid: [(stamp, frames), ...]} of the
-        watched airships, formation sets, active formations, presence changes)."""
+        watched airships, formation sets, active formations (index, seq), presence changes).
+
+        ``before`` (lockstep: stamp_of of the current tick): samples and formation switches
+        stamped at or after it stay queued for a later call. Modules of one lockstep phase run
+        concurrently, so a fast peer's output of this tick may already be here; holding it back
+        makes every module read exactly what was sent in earlier ticks."""
         with self._cond:
-            samples = {i: list(q) for i, q in self._samples.items() if q}
-            for q in self._samples.values():
-                q.clear()
-            out = (samples, list(self._sets), list(self._active), list(self._presence))
+            samples: dict[int, list[tuple[int, bytes]]] = {}
+            for i, q in self._samples.items():
+                got = []
+                while q and (before is None or q[0][0] < before):
+                    got.append(q.popleft())
+                if got:
+                    samples[i] = got
+            actives = [(i, s) for i, s, st in self._active if before is None or st < before]
+            later = [a for a in self._active if before is not None and a[2] >= before]
+            out = (samples, list(self._sets), actives, list(self._presence))
             self._sets.clear()
             self._active.clear()
+            self._active.extend(later)
             self._presence.clear()
         return out
 
@@ -160,8 +173,9 @@ class FormationTransport:
         """This airship's position sample of the tick stamped `stamp` (empty frames: nothing new)."""
         self.bus.publish_mavlink(self.airship_id, frames, stamp)
 
-    def announce_switch(self, index: int, seq: int) -> None:
-        self.bus.put_active_formation(index, seq)
+    def announce_switch(self, index: int, seq: int, stamp: Optional[int] = None) -> None:
+        """Formation ``index`` is active from the tick stamped ``stamp`` on (seq: switch count)."""
+        self.bus.put_active_formation(index, seq, stamp)
 
     def ack(self, payload: bytes) -> None:
         self._ack_pub.put(payload)

@@ -448,3 +448,64 @@ def test_back_to_back_runs_ignore_participants_of_the_previous_run(router):
             assert errors == []
             clock.close()
             master.close()
+
+
+def test_phases_step_in_order_with_one_message_and_one_ack_per_tick(router):
+    """Phase "sim" of tick k ends (every ack) before phase "ctl" of tick k starts, which ends
+    before "sim" of tick k+1 starts; each participant gets one tick message per tick."""
+    n_ticks = 60
+    events: list[tuple[int, str, int, str]] = []   # (monotonic ns, phase, k, start|ack)
+    lock = threading.Lock()
+    errors: list[BaseException] = []
+
+    def participant(bus: SwarmBus, name: str, phase: str) -> None:
+        try:
+            with LockstepClock(bus, name, phase=phase) as clock:
+                while True:
+                    try:
+                        clock.wait_tick(timeout_s=10.0)
+                    except ClockStopped:
+                        return
+                    with lock:
+                        events.append((time.monotonic_ns(), phase, clock.tick_index, "start"))
+                    clock.drained()
+                    time.sleep(0.0005 * (1 + hash(name) % 3))   # some work of varying length
+                    with lock:
+                        events.append((time.monotonic_ns(), phase, clock.tick_index, "ack"))
+                    clock.ack()
+                    assert clock.ticks_seen == clock.tick_index + 1 and clock.gaps == 0
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    names = {f"sim-{i}": "sim" for i in range(2)} | {f"ctl-{i}": "ctl" for i in range(2)}
+    with open_client(router) as sm, open_client(router) as sp, SwarmBus(sm, SWARM) as bm, \
+            SwarmBus(sp, SWARM) as bp:
+        threads = [threading.Thread(target=participant, args=(bp, n, p)) for n, p in names.items()]
+        for t in threads:
+            t.start()
+        with LockstepMaster(bm, set(names), quantum_s=0.1, two_phase=False,
+                            phases=("sim", "ctl")) as master:
+            master.wait_for_participants(timeout_s=20.0)
+            master.run_until((n_ticks - 1) * 0.1)
+            master.stop()
+        for t in threads:
+            t.join(10.0)
+    assert not errors, errors
+    by = {}
+    for ns, phase, k, what in events:
+        by.setdefault((phase, k, what), []).append(ns)
+    assert all(len(by[("sim", k, "ack")]) == 2 and len(by[("ctl", k, "start")]) == 2
+               for k in range(n_ticks))
+    for k in range(n_ticks):
+        assert max(by[("sim", k, "ack")]) < min(by[("ctl", k, "start")])
+        if k + 1 < n_ticks:
+            assert max(by[("ctl", k, "ack")]) < min(by[("sim", k + 1, "start")])
+
+
+def test_participant_of_a_phase_the_master_does_not_tick_is_named(router, caplog):
+    with open_client(router) as s, SwarmBus(s, SWARM) as bus, \
+            LockstepMaster(bus, {"sitl-1"}, quantum_s=0.01, phases=("autopilot",)) as master, \
+            LockstepClock(bus, "sitl-1", phase="sitl"):
+        with pytest.raises(LockstepTimeout, match="missing \\['sitl-1'\\]"):
+            master.wait_for_participants(timeout_s=0.5)
+    assert "sitl-1 joined for phase 'sitl', this master ticks ['autopilot']" in caplog.text

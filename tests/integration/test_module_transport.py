@@ -150,3 +150,24 @@ def test_every_airships_samples_arrive_with_their_stamps(pair) -> None:
         sub.close()
     tail = [g for g in got if g[1] != b""]
     assert tail == [(LEADER, b"abc", 4200), (LEADER, b"unstamped", None), (LEADER, b"last", 4300)]
+
+
+def test_take_before_a_tick_holds_back_what_peers_sent_in_it(pair) -> None:
+    """Modules of one lockstep phase run concurrently: a fast leader's sample and formation switch
+    of tick k may arrive before a slow follower reads its inputs of tick k. Both wait for the
+    next tick's read, so every run reads the same thing."""
+    lead, fol = pair
+    lead.publish_own(b"k1", stamp_of(0.1))
+    lead.publish_own(b"k2", stamp_of(0.2))
+    lead.announce_switch(1, 1, stamp_of(0.1))
+    lead.announce_switch(2, 2, stamp_of(0.2))
+    assert fol.wait_sample(LEADER, stamp_of(0.2), 2.0) == "got"
+    deadline = time.monotonic() + 2.0
+    while len(fol._active) < 2 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    samples, _sets, actives, _presence = fol.take(before=stamp_of(0.2))
+    assert [f for _s, f in samples[LEADER]] == [b"k1"]
+    assert actives == [(1, 1)]
+    samples, _sets, actives, _presence = fol.take(before=stamp_of(0.3))
+    assert [f for _s, f in samples[LEADER]] == [b"k2"]
+    assert actives == [(2, 2)]

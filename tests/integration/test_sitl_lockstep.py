@@ -23,7 +23,8 @@ def test_sitl_follows_the_lockstep_master(sitl_factory) -> None:
     endpoint = f"tcp/127.0.0.1:{port}"
     with open_router(endpoint) as session:
         bus = SwarmBus(session, "sitltest")
-        master = LockstepMaster(bus, {"sitl-6"}, quantum_s=0.1, speedup=None, ack_timeout_s=10.0)
+        master = LockstepMaster(bus, {"sitl-6"}, quantum_s=0.1, speedup=None, ack_timeout_s=10.0,
+                                phases=("sitl",))
         try:
             s = sitl_factory(6, "--clock", "lockstep", "--bus", endpoint, "--swarm", "sitltest",
                              "--start-height", "10")
