@@ -121,7 +121,7 @@ class TickSource(Protocol):
         """Report that this tick's inputs are read; return when sending is safe."""
         ...
 
-    def ack(self) -> None:
+    def ack(self, payload: bytes = b"") -> None:
         """Report that the work up to the current tick's sim time is done."""
         ...
 
@@ -176,6 +176,12 @@ class LockstepMaster:
     first tick published after their registration. ``speedup``: sim seconds per wall second, or
     None for as fast as possible.
 
+    Data exchanged at the ticks (a co-simulation master's communication points): a
+    participant's ``ack(payload)`` hands ``on_ack_payload(name, k, payload)`` its bytes (called
+    on the receive thread before the ack counts, so keep it short); ``tick_payload(phase, k)``
+    gives the bytes every participant of ``phase`` gets with its tick k (``tick_payload``
+    attribute of LockstepClock). Payloads are opaque here.
+
     A participant that disappears without leaving (killed process: seen in ~10 ms; hung process:
     at the bus lease) makes ``step`` raise ParticipantLost, unless ``on_participant_lost(name,
     tick)`` is given, in which case the run continues without it. A participant that is alive but
@@ -196,6 +202,8 @@ class LockstepMaster:
         on_behind: Callable[[float], None] | None = None,
         two_phase: bool = True,
         phases: Sequence[str] = ("",),
+        tick_payload: Callable[[str, int], bytes] | None = None,
+        on_ack_payload: Callable[[str, int, bytes], None] | None = None,
     ):
         if not quantum_s > 0.0 or not math.isfinite(quantum_s):
             raise ValueError(f"quantum_s must be positive and finite, got {quantum_s}")
@@ -215,6 +223,8 @@ class LockstepMaster:
         self.start_timeout_s = float(start_timeout_s)
         self.on_participant_lost = on_participant_lost
         self.on_behind = on_behind
+        self.tick_payload = tick_payload
+        self.on_ack_payload = on_ack_payload
         self.two_phase = bool(two_phase)
         self.phases = tuple(_check_phase(p) for p in phases)
         if not self.phases or len(set(self.phases)) != len(self.phases):
@@ -240,6 +250,7 @@ class LockstepMaster:
         self._closed = False
 
         self._wall0: float | None = None
+        self._pace0: float | None = None
         self._t_publish = 0.0
         self._ticks_done = 0
         self._wall_last = 0.0
@@ -299,6 +310,9 @@ class LockstepMaster:
         if run_id != self.run_id and not flags & _FLAG_LEAVE:
             return
         name = str(sample.key_expr).rsplit("/", 1)[-1]
+        if (self.on_ack_payload is not None and len(payload) > _ACK.size and not flags
+                and k == self._pending_k):
+            self.on_ack_payload(name, k, payload[_ACK.size:])
         with self._cond:
             if flags & _FLAG_LEAVE:
                 if self._vanished.pop(name, None) is None:
@@ -339,8 +353,16 @@ class LockstepMaster:
 
     @property
     def wall_start_monotonic(self) -> float | None:
-        """time.monotonic() when tick 0 was published (None before): the pacing origin."""
-        return self._wall0
+        """The pacing origin: time.monotonic() at which tick 0 was (or, after a
+        ``rebase_pacing``, would have been) published; None before tick 0. With a speed-up K,
+        tick k is due at origin + t_k / K."""
+        return self._pace0 if self._pace0 is not None else self._wall0
+
+    def rebase_pacing(self) -> None:
+        """Call after holding the clock (not stepping it) for a while: the next tick is due at
+        once and the ones after it at the speed-up from there, instead of catching up the held
+        time as fast as possible. Stats (wall time, achieved speed-up) still count the hold."""
+        self._pace0 = None
 
     def sim_time(self) -> float:
         """Sim time of the last fully acknowledged tick (s); 0 before the first."""
@@ -530,9 +552,11 @@ class LockstepMaster:
         k = self._next_k
         t_k = k * self.quantum_s
         if self._wall0 is None:
-            self._wall0 = time.monotonic()
+            self._wall0 = self._pace0 = time.monotonic()
+        elif self._pace0 is None:   # re-anchored (rebase_pacing): this tick is on time
+            self._pace0 = time.monotonic() - t_k / (self.speedup or math.inf)
         elif self.speedup is not None:
-            due = self._wall0 + t_k / self.speedup
+            due = self._pace0 + t_k / self.speedup
             now = time.monotonic()
             if now < due:
                 time.sleep(due - now)
@@ -572,6 +596,8 @@ class LockstepMaster:
         self._tick_pub = self._tick_pubs[phase]
         self._phase_msg = _TICK.pack(self.run_id, k, k * self.quantum_s,
                                      _FLAG_TWO_PHASE if self.two_phase else 0)
+        if self.tick_payload is not None:
+            self._phase_msg += self.tick_payload(phase, k)
 
 
 class LockstepClock:
@@ -593,7 +619,7 @@ class LockstepClock:
         self.name = _check_name(name)
         self.phase = _check_phase(phase)
         self._cond = threading.Condition()
-        self._pending: deque[tuple[int, int, float, int]] = deque()
+        self._pending: deque[tuple[int, int, float, int, bytes]] = deque()
         self._t_s = float(t0_s)
         self._k: int | None = None
         self._run_id: int | None = None
@@ -605,6 +631,9 @@ class LockstepClock:
         self._closed = False
         self.ticks_seen = 0
         """Ticks returned by wait_tick."""
+        self.tick_payload = b""
+        """What the master sent with the current tick (LockstepMaster ``tick_payload``)."""
+        self._ack_payload = b""
         self.gaps = 0
         """Times a tick index was skipped (only expected when joining a run already going)."""
 
@@ -624,15 +653,16 @@ class LockstepClock:
         self._token = s.liveliness().declare_token(clock_key(bus.swarm_id, "member", self.name))
 
     def _on_tick(self, sample: zenoh.Sample) -> None:
+        payload = sample.payload.to_bytes()
         try:
-            tick = _TICK.unpack(sample.payload.to_bytes())
+            tick = _TICK.unpack_from(payload)
         except struct.error:
             return
         if tick[3] & _FLAG_ROLLCALL:
             self._join(tick[0])
             return
         with self._cond:
-            self._pending.append(tick)
+            self._pending.append((*tick, payload[_TICK.size:]))
             self._cond.notify_all()
 
     def _on_master(self, sample: zenoh.Sample) -> None:
@@ -683,7 +713,7 @@ class LockstepClock:
             raise LockstepError(f"{self.name}: ack() tick {self._k} before waiting for the next")
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while True:
-            run_id, k, t_k, flags = self._next_message(deadline, timeout_s, "tick")
+            run_id, k, t_k, flags, data = self._next_message(deadline, timeout_s, "tick")
             is_current = run_id == self._run_id and k == self._k
             if is_current:
                 self._send_ack(0)  # a copy of the tick we acked: our ack may have been lost
@@ -701,6 +731,8 @@ class LockstepClock:
             self.gaps += 1
         self._k = k
         self._t_s = t_k
+        self.tick_payload = data
+        self._ack_payload = b""
         self._acked = False
         self._drained = not flags & _FLAG_TWO_PHASE
         self.ticks_seen += 1
@@ -715,29 +747,32 @@ class LockstepClock:
         self._send_ack(_FLAG_DRAINED)
         deadline = None if timeout_s is None else time.monotonic() + timeout_s
         while True:
-            run_id, k, _t, flags = self._next_message(deadline, timeout_s, "send phase")
+            run_id, k, _t, flags, _data = self._next_message(deadline, timeout_s, "send phase")
             if run_id == self._run_id and k == self._k:
                 if flags & _FLAG_SEND:
                     break
                 self._send_ack(_FLAG_DRAINED)  # a copy of phase A: our drained may be lost
         self._drained = True
 
-    def ack(self) -> None:
-        """Acknowledge the current tick; send everything meant for this tick before calling."""
+    def ack(self, payload: bytes = b"") -> None:
+        """Acknowledge the current tick; send everything meant for this tick before calling.
+        ``payload``: bytes for the master's ``on_ack_payload`` (sent again with a repeated ack)."""
         if self._acked or self._k is None or self._run_id is None:
             raise LockstepError(f"{self.name}: no tick to ack")
         if not self._drained:
             self.drained()
         self._acked = True
+        self._ack_payload = bytes(payload)
         self._send_ack(0)
 
     def _send_ack(self, flags: int) -> None:
         assert self._run_id is not None and self._k is not None
-        self._ack_pub.put(_ACK.pack(self._run_id, self._k, flags))
+        msg = _ACK.pack(self._run_id, self._k, flags)
+        self._ack_pub.put(msg + self._ack_payload if flags == 0 else msg)
 
     def _next_message(
         self, deadline: float | None, timeout_s: float | None, what: str
-    ) -> tuple[int, int, float, int]:
+    ) -> tuple[int, int, float, int, bytes]:
         with self._cond:
             while not self._pending:
                 if self._stopped:
@@ -827,7 +862,10 @@ class FreeRunningClock:
     def drained(self, timeout_s: float | None = None) -> None:
         """Nothing to wait for without a master."""
 
-    def ack(self) -> None:
+    tick_payload = b""
+    """No master, nothing sent with the ticks."""
+
+    def ack(self, payload: bytes = b"") -> None:
         """Nothing to acknowledge without a master."""
 
     def close(self) -> None:

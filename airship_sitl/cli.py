@@ -216,33 +216,27 @@ def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus
 
     link_clock = WallClock(1.0)  # protocol timers are judged by clients in wall time
     if args.clock == "lockstep":
+        from airship_common.bus import stamp_of
         from airship_common.lockstep import LockstepClock, LockstepTimeout
+        from airship_sitl.swarm_io import OtherAirships, truth_payload
 
         ticks = LockstepClock(bus, f"sitl-{args.id}", phase=args.lockstep_phase)
         stack.callback(ticks.close)
         sim_clock = ticks
-        pacer = TickPacer(ticks, timeout_s=0.25, timeout_exc=LockstepTimeout)
+        others = OtherAirships(args.id, LocalFrame(cfg.origin))
+        pacer = TickPacer(ticks, timeout_s=0.25, timeout_exc=LockstepTimeout,
+                          ack_payload=lambda: truth_payload(args.id, fc.position_geodetic()))
+
+        def on_step(f: FlightController) -> None:
+            # The world of the previous tick came with this one; converted only when the
+            # obstacle sensor looks (2 Hz).
+            others.offer(ticks.tick_payload)
+            f.set_other_airships(others.snapshot(before_ms=stamp_of(ticks.now())))
     else:
         sim_clock = WallClock(args.speedup)
         pacer = RealTimePacer(sim_clock, airship.dt_s, args.speedup)
+        on_step = None
     fc = FlightController(airship, sim_clock, cfg, link_clock=link_clock, params=params)
-    on_step = None
-    if bus is not None:
-        from airship_common.bus import stamp_of
-
-        try:
-            from airship_sitl.swarm_io import OtherAirships
-        except ImportError as e:
-            logging.warning("no other-airship positions for the obstacle sensor: %s", e)
-        else:
-            others = OtherAirships(bus, args.id, LocalFrame(cfg.origin))
-            stack.callback(others.close)
-            # a snapshot each tick, converted only when the obstacle sensor looks (2 Hz)
-            if args.clock == "lockstep":
-                on_step = lambda f: f.set_other_airships(  # noqa: E731
-                    others.snapshot(before_ms=stamp_of(sim_clock.now())))
-            else:
-                on_step = lambda f: f.set_other_airships(others.snapshot())  # noqa: E731
 
     scheme = {
         "gcs": (ports.gcs_remote, ports.gcs_local),

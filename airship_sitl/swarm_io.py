@@ -1,20 +1,22 @@
 """What an `airship-sitl` process takes from its swarm when it runs in one: the shared wind field
 (from the scenario's environment file, seeded identically in every process) and, for the
-simulated obstacle sensor, the other airships' positions from their MAVLink frames on Zenoh."""
+simulated obstacle sensor, the other airships' true positions (the world that comes with each
+lockstep tick); what it gives its swarm: its own true position with each ack (`truth_payload`)."""
 
 from __future__ import annotations
 
-import struct
-import threading
+import logging
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
-from airship_common.bus import STAMPLESS, SwarmBus
+from airship_common.sim_world import Geodetic, pack_truth, unpack_world
 from airship_common.config import load_yaml_model
 from airship_sitl.environment.config import WindConfig, build_environment
-from airship_sitl.fc.geo import LocalFrame
+from airship_sitl.fc.geo import GeoPoint, LocalFrame
+
+log = logging.getLogger(__name__)
 
 
 def load_environment(path: str | Path, airship_id: int, tau_max: np.ndarray):
@@ -23,80 +25,58 @@ def load_environment(path: str | Path, airship_id: int, tau_max: np.ndarray):
     return build_environment(cfg, airship_id, tau_max)
 
 
-_GPI_ID = 33
-_GPI = struct.Struct("<IiiiihhhH")   # GLOBAL_POSITION_INT payload, MAVLink 2 field order
-
-
-def newest_global_position(frames: bytes) -> tuple[int, float, float, float] | None:
-    """(time_boot_ms, lat_deg, lon_deg, alt_m) of the last GLOBAL_POSITION_INT in a run of
-    MAVLink 2 frames, read straight from the frame layout. The frames come from a formation
-    module that already CRC-checked them on its vehicle link, and this runs for every other
-    airship's every sample in every SITL process: a full pymavlink parse here made the swarm's
-    cost grow with N^2 (benchmarks/README.md)."""
-    out = None
-    i, n = 0, len(frames)
-    while i + 12 <= n:
-        if frames[i] != 0xFD:
-            i += 1
-            continue
-        length = frames[i + 1]
-        signed = frames[i + 2] & 0x01
-        msgid = frames[i + 7] | (frames[i + 8] << 8) | (frames[i + 9] << 16)
-        end = i + 10 + length + 2 + (13 if signed else 0)
-        if end > n:
-            break
-        if msgid == _GPI_ID:
-            payload = frames[i + 10:i + 10 + length].ljust(_GPI.size, b"\0")
-            t, lat, lon, alt = _GPI.unpack_from(payload)[:4]
-            out = (t, lat * 1e-7, lon * 1e-7, alt * 1e-3)
-        i = end
-    return out
-
-
 class OtherAirships:
-    """Latest local-NED position of every other airship, from the swarm's position frames."""
+    """Local-NED positions of the other airships, from the world payloads that come with the
+    lockstep ticks (airship_common.sim_world; gathered by the launcher's airship_swarm.world
+    relay from every SITL's ack). Outside a lockstep swarm no other airship is seen."""
 
-    def __init__(self, bus: SwarmBus, own_id: int, frame: LocalFrame) -> None:
+    def __init__(self, own_id: int, frame: LocalFrame) -> None:
         self.own_id = own_id
         self.frame = frame
-        self._lock = threading.Lock()
-        self._raw: dict[int, list[tuple[int, tuple[int, float, float, float]]]] = {}
+        self._worlds: list[tuple[int, dict[int, Geodetic]]] = []
         self._ned: dict[int, tuple[int, tuple[float, float, float]]] = {}
-        self._sub = bus.subscribe_all_mavlink_stamped(self._on_frames)
+        self.malformed = 0
 
-    def _on_frames(self, sysid: int, frames: bytes, stamp: int | None) -> None:
-        if sysid == self.own_id:
+    def offer(self, payload: bytes) -> None:
+        """A tick's world payload (empty: none came with the tick)."""
+        if not payload:
             return
-        g = newest_global_position(frames)
-        if g is not None:
-            with self._lock:
-                hist = self._raw.setdefault(sysid, [])
-                hist.append((STAMPLESS if stamp is None else stamp, g))
-                del hist[:-4]
+        try:
+            stamp, positions = unpack_world(payload)
+        except ValueError as exc:
+            self.malformed += 1
+            log.warning("ignoring the tick's world: %s", exc)
+            return
+        if self._worlds and self._worlds[-1][0] == stamp:
+            return
+        positions.pop(self.own_id, None)
+        self._worlds.append((stamp, positions))
+        del self._worlds[:-4]
 
     def positions_ned(self) -> dict[int, tuple[float, float, float]]:
-        """Newest local-NED position (m) of every other airship heard from."""
+        """Newest local-NED position (m) of every other airship."""
         return self.snapshot()()
 
     def snapshot(self, before_ms: int | None = None) -> Callable[[], dict[int, tuple[float, float, float]]]:
-        """The newest samples as of now; the returned callable converts them to local NED (m)
-        when called, so a caller that needs them only sometimes pays only then."""
-        with self._lock:
-            raw = {}
-            for k, hist in self._raw.items():
-                ok = [g for st, g in hist if before_ms is None or st < before_ms]
-                if ok:
-                    raw[k] = ok[-1]
-        return lambda: self._to_ned(raw)
+        """The newest world (stamped before ``before_ms``) as of now; the returned callable
+        converts it to local NED (m) when called, so a caller that needs it only sometimes pays
+        only then."""
+        ok = [w for w in self._worlds if before_ms is None or w[0] < before_ms]
+        if not ok:
+            return dict
+        stamp, positions = ok[-1]
+        return lambda: self._to_ned(stamp, positions)
 
-    def _to_ned(self, raw: dict[int, tuple[int, float, float, float]]) -> dict[int, tuple[float, float, float]]:
+    def _to_ned(self, stamp: int, positions: dict[int, Geodetic]) -> dict[int, tuple[float, float, float]]:
         out = {}
-        for k, (t, lat, lon, alt) in raw.items():
+        for k, geo in positions.items():
             cached = self._ned.get(k)
-            if cached is None or cached[0] != t:
-                cached = self._ned[k] = (t, self.frame.to_ned(lat, lon, alt))
+            if cached is None or cached[0] != stamp:
+                cached = self._ned[k] = (stamp, self.frame.to_ned(*geo))
             out[k] = cached[1]
         return out
 
-    def close(self) -> None:
-        self._sub.close()
+
+def truth_payload(sysid: int, geo: GeoPoint) -> bytes:
+    """This SITL's true position for its ack (the world relay's input)."""
+    return pack_truth(sysid, (geo.lat_deg, geo.lon_deg, geo.alt_m))

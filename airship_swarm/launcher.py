@@ -29,6 +29,7 @@ from airship_common.lockstep import LockstepError, LockstepMaster
 from airship_common.zenoh_config import LEASE_ENV, open_router, router_config
 from airship_sitl.links.ports import default_ports
 from airship_swarm.scenario import Scenario
+from airship_swarm.world import WorldRelay
 
 log = logging.getLogger(__name__)
 
@@ -89,6 +90,7 @@ class Swarm:
         self.children: list[Child] = []
         self._argv_of: dict[str, list[str]] = {}
         self._stack = contextlib.ExitStack()
+        self.world: Optional[WorldRelay] = None
         self.bus: Optional[SwarmBus] = None
         self.master: Optional[LockstepMaster] = None
         self._clock_thread: Optional[threading.Thread] = None
@@ -119,13 +121,16 @@ class Swarm:
         session = self._stack.enter_context(open_router(router_config(self.endpoint, lease_ms=self.scenario.lease_ms)))
         self.bus = SwarmBus(session, o.swarm_id)
         self._stack.callback(self.bus.close)
+        self.world = WorldRelay(self.quantum_s)
         names = set()
         for a in self.scenario.airships:
             names |= {f"sitl-{a.id}", f"autopilot-{a.id}"}
         self.master = LockstepMaster(self.bus, names, self.quantum_s, o.speedup,
                                      ack_timeout_s=30.0, start_timeout_s=timeout_s,
                                      on_participant_lost=self._on_lost if o.tolerate_lost else None,
-                                     phases=LOCKSTEP_PHASES, two_phase=False)
+                                     phases=LOCKSTEP_PHASES, two_phase=False,
+                                     tick_payload=self.world.tick_payload,
+                                     on_ack_payload=self.world.on_ack)
         self._stack.callback(self.master.close)
         env_path = o.run_dir / "environment.yaml"
         env_path.write_text(yaml.safe_dump(wind_config_of(self.scenario)))
@@ -202,11 +207,17 @@ class Swarm:
         try:
             while not self._stop_clock.is_set():
                 with self._clock_cv:
+                    held = False
                     while self.master.sim_time() >= self._pause_at - 1e-9 and not self._stop_clock.is_set():
+                        held = True
                         self._clock_cv.notify_all()
                         self._clock_cv.wait(timeout=0.2)
                 if self._stop_clock.is_set():
                     break
+                if held:
+                    # A hold is a pause: real time goes on from here, not in a sprint that
+                    # makes up for it (clients would see the swarm run faster than asked).
+                    self.master.rebase_pacing()
                 self.master.step()
         except BaseException as exc:  # noqa: BLE001 - reported to the caller via clock_error
             if not self._stop_clock.is_set():

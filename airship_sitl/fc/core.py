@@ -303,6 +303,10 @@ class FlightController:
     def state(self) -> VehicleState:
         return self.airship.state
 
+    def position_geodetic(self) -> GeoPoint:
+        """The vehicle's true position now (WGS-84; altitude AMSL, m)."""
+        return self._geo(self.airship.state)
+
     @property
     def reference(self) -> Reference:
         """The reference the last physics step held."""

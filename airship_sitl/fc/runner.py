@@ -70,13 +70,15 @@ class TickPacer:
 
     With `timeout_s`, a wait that times out (the source raises `timeout_exc`) serves the sockets
     and returns the current sim time without acking, so heartbeats and replies keep flowing while
-    the swarm's master is paused."""
+    the swarm's master is paused. `ack_payload()`: bytes sent with each ack (the SITL's truth)."""
 
     def __init__(self, ticks: Any, timeout_s: Optional[float] = None,
-                 timeout_exc: type[BaseException] = TimeoutError) -> None:
+                 timeout_exc: type[BaseException] = TimeoutError,
+                 ack_payload: Optional[Callable[[], bytes]] = None) -> None:
         self.ticks = ticks
         self.timeout_s = timeout_s
         self.timeout_exc = timeout_exc
+        self.ack_payload = ack_payload
         self._ticked = False
 
     def wait(self, io_wait: Callable[[float], None]) -> float:
@@ -95,7 +97,7 @@ class TickPacer:
 
     def done(self) -> None:
         if self._ticked:
-            self.ticks.ack()
+            self.ticks.ack(self.ack_payload() if self.ack_payload is not None else b"")
             self._ticked = False
 
     @property

@@ -263,6 +263,26 @@ def test_speedup_10_keeps_sim_over_wall_within_10_percent(router):
     assert stats.wall_time_s == pytest.approx(1.0, rel=0.1)
 
 
+def test_after_a_hold_pacing_goes_on_from_now_instead_of_catching_up(router):
+    q, procs = _start(router, 1, seed=1)
+    k_speed, quantum = 2.0, 0.05   # 25 ms of wall per tick
+    with open_client(router) as s, SwarmBus(s, SWARM) as bus, \
+            LockstepMaster(bus, 1, quantum_s=quantum, speedup=k_speed) as master:
+        master.wait_for_participants(timeout_s=20.0)
+        master.run_until(0.5)
+        time.sleep(1.0)                       # held: two seconds of sim time "owed"
+        master.rebase_pacing()
+        w0 = time.monotonic()
+        master.run_until(1.0)                 # 10 ticks at 25 ms: not at once
+        wall = time.monotonic() - w0
+        stats = master.stats()
+        master.stop()
+    _collect(q, procs, 1)
+    assert wall == pytest.approx(0.5 / k_speed - 0.025, abs=0.06), wall
+    assert stats.behind_ticks == 0
+    assert stats.wall_time_s > 1.0 + 1.0 / k_speed - 0.1, "the hold still counts in the stats"
+
+
 def test_behind_schedule_is_reported(router):
     q, procs = _start(router, 1, seed=1, behaviours={0: {"work_s": 5}})  # 5 ms per tick
     lags: list[float] = []
@@ -509,3 +529,55 @@ def test_participant_of_a_phase_the_master_does_not_tick_is_named(router, caplog
         with pytest.raises(LockstepTimeout, match="missing \\['sitl-1'\\]"):
             master.wait_for_participants(timeout_s=0.5)
     assert "sitl-1 joined for phase 'sitl', this master ticks ['autopilot']" in caplog.text
+
+
+def test_ack_payloads_come_back_with_the_next_tick_of_the_phase(router):
+    """Data at the communication points: what each participant acks tick k with reaches the
+    master before the ack counts, and the master's payload for tick k+1 goes out with the tick."""
+    n_ticks = 40
+    collected: dict[int, dict[str, bytes]] = {}
+    seen: dict[str, list[tuple[int, bytes]]] = {"sim-0": [], "sim-1": [], "ctl-0": []}
+    errors: list[BaseException] = []
+
+    def on_ack_payload(name: str, k: int, payload: bytes) -> None:
+        collected.setdefault(k, {})[name] = payload
+
+    def tick_payload(phase: str, k: int) -> bytes:
+        if phase != "sim":
+            return b""
+        prev = collected.get(k - 1, {})
+        return b"|".join(prev[n] for n in sorted(prev))
+
+    def participant(bus: SwarmBus, name: str, phase: str) -> None:
+        try:
+            with LockstepClock(bus, name, phase=phase) as clock:
+                while True:
+                    try:
+                        clock.wait_tick(timeout_s=10.0)
+                    except ClockStopped:
+                        return
+                    seen[name].append((clock.tick_index, clock.tick_payload))
+                    clock.ack(f"{name}@{clock.tick_index}".encode() if phase == "sim" else b"")
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    phases = {"sim-0": "sim", "sim-1": "sim", "ctl-0": "ctl"}
+    with open_client(router) as sm, open_client(router) as sp, SwarmBus(sm, SWARM) as bm, \
+            SwarmBus(sp, SWARM) as bp:
+        threads = [threading.Thread(target=participant, args=(bp, n, p)) for n, p in phases.items()]
+        for t in threads:
+            t.start()
+        with LockstepMaster(bm, set(phases), quantum_s=0.1, two_phase=False, phases=("sim", "ctl"),
+                            tick_payload=tick_payload, on_ack_payload=on_ack_payload) as master:
+            master.wait_for_participants(timeout_s=20.0)
+            master.run_until((n_ticks - 1) * 0.1)
+            master.stop()
+        for t in threads:
+            t.join(10.0)
+    assert not errors, errors
+    for name in ("sim-0", "sim-1"):
+        assert [k for k, _ in seen[name]] == list(range(n_ticks))
+        for k, payload in seen[name][1:]:
+            assert payload == f"sim-0@{k - 1}|sim-1@{k - 1}".encode()
+    assert all(p == b"" for _, p in seen["ctl-0"])
+    assert sorted(collected) == list(range(n_ticks)) and all(len(v) == 2 for v in collected.values())

@@ -36,9 +36,9 @@ class CountingTicks:
         self.events.append(f"tick {t:.2f}")
         return t
 
-    def ack(self) -> None:
-        self.events.append("ack")
-        self.inner.ack()
+    def ack(self, payload: bytes = b"") -> None:
+        self.events.append(f"ack {payload.hex()}" if payload else "ack")
+        self.inner.ack(payload)
 
     def now(self) -> float:
         return self.inner.now()
@@ -104,3 +104,24 @@ def test_real_time_pacer_follows_the_speedup() -> None:
         runner.close()
     assert fc.state.t_s == pytest.approx(clock.now(), abs=0.2)
     assert fc.state.t_s > 8.0                                 # ~0.5 s wall x 20
+
+
+def test_tick_pacer_acks_with_the_payload_of_the_state_just_stepped() -> None:
+    airship = Airship.from_model_file(MODEL, p0_ned_m=(0.0, 0.0, -10.0))
+    ticks = CountingTicks(FreeRunningClock(quantum_s=0.1, speedup=50.0))
+    fc = FlightController(airship, ticks, FcConfig(sysid=4, origin=GeoPoint(47.4, 8.5, 500.0), links=("api",)),
+                          link_clock=ticks)
+    cli = _client()
+    link = UdpLink("api", MavlinkCodec(4), ("127.0.0.1", 0), cli.getsockname())
+    stamped = []
+    runner = Runner(fc, [link], TickPacer(ticks, ack_payload=lambda: (stamped.append(fc.state.t_s),
+                                                                       b"\x01")[1]))
+    try:
+        for _ in range(3):
+            runner.step_once()
+        assert ticks.events[1::2] == ["ack 01"] * 3
+        times = [float(e.split()[1]) for e in ticks.events[0::2]]
+        assert stamped == pytest.approx(times)   # built after stepping to the tick, before the ack
+    finally:
+        runner.close()
+        cli.close()

@@ -1,33 +1,77 @@
-"""The SITL's fast reader of other airships' GLOBAL_POSITION_INT frames agrees with pymavlink."""
+"""The simulator truth exchanged at the lockstep ticks: payload formats (airship_common.sim_world),
+the launcher's world relay (airship_swarm.world) and a SITL's view of the other airships
+(airship_sitl.swarm_io.OtherAirships)."""
 
 from __future__ import annotations
 
 import pytest
-from pymavlink.dialects.v20 import common as mav
 
-from airship_sitl.swarm_io import newest_global_position
+from airship_common.bus import stamp_of
+from airship_common.sim_world import (TRUTH, WORLD_HEAD, pack_truth, pack_world, unpack_truth,
+                                      unpack_world)
+from airship_sitl.fc.geo import GeoPoint, LocalFrame
+from airship_sitl.swarm_io import OtherAirships, truth_payload
+from airship_swarm.world import WorldRelay
 
-
-def _frames(*msgs, sysid=4) -> bytes:
-    enc = mav.MAVLink(None, sysid, 1)
-    return b"".join(m.pack(enc) for m in msgs)
-
-
-def test_reads_the_last_global_position_among_other_frames() -> None:
-    buf = _frames(
-        mav.MAVLink_global_position_int_message(1000, 414525000, -82910000, 240000, 40000, 10, -5, 0, 9000),
-        mav.MAVLink_attitude_message(1000, 0.1, 0.0, 1.5, 0.0, 0.0, 0.0),
-        mav.MAVLink_global_position_int_message(1100, 414525123, -82910456, 240500, 40500, 0, 0, 0, 0),
-        mav.MAVLink_local_position_ned_message(1100, 1.0, 2.0, -40.0, 0.0, 0.0, 0.0),
-    )
-    t, lat, lon, alt = newest_global_position(buf)
-    assert t == 1100
-    assert (lat, lon, alt) == pytest.approx((41.4525123, -8.2910456, 240.5), abs=1e-9)
+ORIGIN = GeoPoint(41.178, -8.596, 100.0)
 
 
-def test_trailing_zero_truncated_payload_and_garbage() -> None:
-    # MAVLink 2 drops trailing zero bytes of the payload (here vx..hdg are zero).
-    buf = b"\x00\x13garbage" + _frames(mav.MAVLink_global_position_int_message(7, 1, 2, 3, 0, 0, 0, 0, 0))
-    assert newest_global_position(buf) == (7, pytest.approx(1e-7), pytest.approx(2e-7), pytest.approx(3e-3))
-    assert newest_global_position(_frames(mav.MAVLink_attitude_message(1, 0, 0, 0, 0, 0, 0))) is None
-    assert newest_global_position(buf[:-3]) is None       # a cut-off frame is not read
+def test_world_payload_round_trips_exactly_in_sysid_order() -> None:
+    positions = {7: (41.1, -8.6, 120.25), 2: (41.2, -8.5, 99.0), 255: (-33.9, 151.2, 0.0)}
+    payload = pack_world(12_300, positions)
+    assert len(payload) == WORLD_HEAD.size + 3 * TRUTH.size
+    stamp, got = unpack_world(payload)
+    assert stamp == 12_300
+    assert got == positions and list(got) == [2, 7, 255]
+    assert unpack_world(pack_world(-5, {})) == (-5, {})
+    assert unpack_truth(pack_truth(9, (1.5, 2.5, 3.5))) == (9, (1.5, 2.5, 3.5))
+
+
+@pytest.mark.parametrize("payload", [b"", b"\x00" * 5, pack_world(1, {3: (1.0, 2.0, 3.0)})[:-1],
+                                     pack_world(1, {3: (1.0, 2.0, 3.0)}) + b"\x00"])
+def test_malformed_world_payload_is_an_error_that_says_so(payload: bytes) -> None:
+    with pytest.raises(ValueError, match="malformed world payload"):
+        unpack_world(payload)
+
+
+def test_relay_hands_each_sitl_tick_the_world_of_the_tick_before() -> None:
+    relay = WorldRelay(quantum_s=0.1, stale_ticks=3)
+    frame = LocalFrame(ORIGIN)
+    relay.on_ack("sitl-1", 4, truth_payload(1, frame.to_geodetic(0.0, 0.0, -10.0)))
+    relay.on_ack("sitl-2", 4, truth_payload(2, frame.to_geodetic(100.0, 50.0, -20.0)))
+    assert relay.tick_payload("autopilot", 5) == b""       # the modules get no world
+    stamp, world = unpack_world(relay.tick_payload("sitl", 5))
+    assert stamp == stamp_of(0.4) and set(world) == {1, 2}
+    # Airship 2 stops acknowledging: after stale_ticks it is no longer in the world.
+    for k in (5, 6):
+        relay.on_ack("sitl-1", k, truth_payload(1, frame.to_geodetic(float(k), 0.0, -10.0)))
+    assert set(unpack_world(relay.tick_payload("sitl", 7))[1]) == {1, 2}
+    relay.on_ack("sitl-1", 7, truth_payload(1, frame.to_geodetic(7.0, 0.0, -10.0)))
+    assert set(unpack_world(relay.tick_payload("sitl", 8))[1]) == {1}
+    relay.on_ack("sitl-3", 7, b"\x00\x01")
+    assert relay.malformed == 1 and set(relay.world(7)) == {1}
+
+
+def test_other_airships_excludes_itself_and_respects_the_tick_stamp() -> None:
+    frame = LocalFrame(ORIGIN)
+    others = OtherAirships(1, frame)
+    assert others.snapshot(before_ms=stamp_of(0.1))() == {}
+    def geo(n: float, e: float, d: float) -> tuple[float, float, float]:
+        g = frame.to_geodetic(n, e, d)
+        return g.lat_deg, g.lon_deg, g.alt_m
+
+    w1 = {1: geo(0.0, 0.0, -10.0), 2: geo(100.0, 50.0, -20.0)}
+    w2 = {1: geo(1.0, 0.0, -10.0), 2: geo(-30.0, 0.0, -20.0)}
+    others.offer(pack_world(stamp_of(0.1), w1))
+    others.offer(pack_world(stamp_of(0.2), w2))
+    others.offer(pack_world(stamp_of(0.2), w2))               # a repeated tick: no new world
+    assert len(others._worlds) == 2
+    at = others.snapshot(before_ms=stamp_of(0.2))()
+    assert set(at) == {2}, "its own position is not an other airship"
+    assert at[2] == pytest.approx((100.0, 50.0, -20.0), abs=1e-6)
+    assert others.snapshot(before_ms=stamp_of(0.3))()[2] == pytest.approx((-30.0, 0.0, -20.0), abs=1e-6)
+    assert others.snapshot(before_ms=stamp_of(0.1))() == {}
+    others.offer(b"\x01\x02")
+    assert others.malformed == 1 and set(others.positions_ned()) == {2}
+    others.offer(b"")                                         # a tick without a world
+    assert others.malformed == 1
