@@ -31,14 +31,9 @@ import numpy as np
 import pymap3d
 from pymavlink.dialects.v20 import ardupilotmega as _mav
 
+from airship_common.mavframes import V1_MAGIC, V2_MAGIC, frame_len_and_id
+
 _TS = struct.Struct(">Q")
-_V2_MAGIC = 0xFD
-_V1_MAGIC = 0xFE
-_V2_HEADER = 10
-_V1_HEADER = 6
-_CRC_LEN = 2
-_SIGNATURE_LEN = 13
-_IFLAG_SIGNED = 0x01
 
 MSG_GLOBAL_POSITION_INT: int = _mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
 MSG_ATTITUDE: int = _mav.MAVLINK_MSG_ID_ATTITUDE
@@ -70,23 +65,6 @@ class TlogStats:
     truncated_tail_bytes: int = 0
 
 
-def _frame_len_and_id(buf: bytes, at: int) -> tuple[int, int] | None:
-    """(frame length in bytes, message id) of the frame starting at ``buf[at]``, None if the byte
-    there is no MAVLink magic or the header itself is cut off."""
-    magic = buf[at]
-    if magic == _V2_MAGIC:
-        if at + _V2_HEADER > len(buf):
-            return None
-        plen, incompat = buf[at + 1], buf[at + 2]
-        n = _V2_HEADER + plen + _CRC_LEN + (_SIGNATURE_LEN if incompat & _IFLAG_SIGNED else 0)
-        return n, buf[at + 7] | (buf[at + 8] << 8) | (buf[at + 9] << 16)
-    if magic == _V1_MAGIC:
-        if at + _V1_HEADER > len(buf):
-            return None
-        return _V1_HEADER + buf[at + 1] + _CRC_LEN, buf[at + 5]
-    return None
-
-
 def read_tlog(
     path: str | Path,
     *,
@@ -108,9 +86,9 @@ def read_tlog(
         if n - at < 8 + 1:
             st.truncated_tail_bytes = n - at
             return
-        head = _frame_len_and_id(buf, at + 8)
+        head = frame_len_and_id(buf, at + 8)
         if head is None:
-            if buf[at + 8] in (_V1_MAGIC, _V2_MAGIC):  # a header cut off by the end of the file
+            if buf[at + 8] in (V1_MAGIC, V2_MAGIC):  # a header cut off by the end of the file
                 st.truncated_tail_bytes = n - at
                 return
             at += 1
@@ -134,7 +112,7 @@ def read_tlog(
         if msg is not None and isinstance(msg, _mav.MAVLink_unknown):
             # pymavlink cannot check the CRC of an id it does not know: accept the record only
             # when the next one starts where this one ends.
-            if not (end == n or (end + 8 < n and buf[end + 8] in (_V1_MAGIC, _V2_MAGIC))):
+            if not (end == n or (end + 8 < n and buf[end + 8] in (V1_MAGIC, V2_MAGIC))):
                 msg = None
         if msg is None:
             # Not a valid record here: garbage or a torn write. Look for the next record byte by

@@ -37,6 +37,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mav
 
 from airship_common.bus import STAMPLESS, stamp_of
+from airship_common.mavframes import decode_frames
 from airship_common.mavlink_ids import MAV_CMD_FORMATION_SWITCH
 from autopilot.controller import (ControllerParams, FormationController, LeaderState, Obstacle,
                                   OwnState, Target)
@@ -185,7 +186,7 @@ class FormationModule:
         peer = self._peer(sysid)
         for stamp, buf in samples:
             peer.stamp = max(peer.stamp, stamp)
-            for msg in self._parser.parse_buffer(buf) or []:
+            for msg in decode_frames(self._parser, buf)[0]:
                 if msg.get_srcSystem() != sysid:
                     continue
                 if msg.get_type() == "GLOBAL_POSITION_INT":

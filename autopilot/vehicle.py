@@ -19,6 +19,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 from airship_common.geodesy import NedFrame
+from airship_common.mavframes import decode_frames
 from airship_common.mavlink_ids import FORMATION_MODULE_COMPONENT_ID, FC_COMPONENT_ID
 
 POSITION_MESSAGES = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")
@@ -146,6 +147,9 @@ class VehicleLink:
         self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=source_component,
                                                dialect="common", autoreconnect=True)
         self.conn.mav.robust_parsing = True
+        self._datagrams = isinstance(self.conn, mavutil.mavudp)
+        self.rx_dropped = 0
+        """Frames refused on a datagram link (bad CRC or signature, unknown message id)."""
         self.own = KinematicsDecoder()
         self.airspeed_mps: Optional[float] = None
         self.origin: Optional[Origin] = None
@@ -168,6 +172,17 @@ class VehicleLink:
     def poll(self) -> int:
         """Read every queued message without blocking; returns how many were handled."""
         n = 0
+        if self._datagrams:   # whole frames per datagram: decoded frame by frame (mavframes)
+            while True:
+                data = self.conn.recv()
+                if not data:
+                    return n
+                msgs, dropped = decode_frames(self.conn.mav, data)
+                self.rx_dropped += dropped
+                for msg in msgs:
+                    if msg.get_srcSystem() == self.sysid:
+                        n += 1
+                        self._handle(msg)
         while True:
             msg = self.conn.recv_match(blocking=False)
             if msg is None:

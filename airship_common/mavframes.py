@@ -1,0 +1,66 @@
+"""MAVLink frames in a byte buffer, found by their headers (no pymavlink parser state).
+
+A UDP datagram of a MAVLink link holds whole frames, and a .tlog record holds one: walking the
+headers and handing each frame to ``MAVLink.decode`` (which checks the CRC and the signature)
+skips pymavlink's byte-stream parser, a third of the formation module's MAVLink cost
+(benchmarks/README.md). For a byte stream (serial, TCP) use pymavlink's parser.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+V2_MAGIC = 0xFD
+V1_MAGIC = 0xFE
+V2_HEADER = 10
+V1_HEADER = 6
+CRC_LEN = 2
+SIGNATURE_LEN = 13
+IFLAG_SIGNED = 0x01
+
+
+def frame_len_and_id(buf: bytes, at: int) -> tuple[int, int] | None:
+    """(frame length in bytes, message id) of the frame starting at ``buf[at]``, None if the byte
+    there is no MAVLink magic or the header itself is cut off."""
+    magic = buf[at]
+    if magic == V2_MAGIC:
+        if at + V2_HEADER > len(buf):
+            return None
+        plen, incompat = buf[at + 1], buf[at + 2]
+        n = V2_HEADER + plen + CRC_LEN + (SIGNATURE_LEN if incompat & IFLAG_SIGNED else 0)
+        return n, buf[at + 7] | (buf[at + 8] << 8) | (buf[at + 9] << 16)
+    if magic == V1_MAGIC:
+        if at + V1_HEADER > len(buf):
+            return None
+        return V1_HEADER + buf[at + 1] + CRC_LEN, buf[at + 5]
+    return None
+
+
+def split_frames(buf: bytes) -> Iterator[tuple[int, bytes]]:
+    """(message id, frame bytes) of every whole frame in ``buf``, in order. Bytes that start no
+    frame are skipped one at a time (resync); a frame cut off by the end of ``buf`` is dropped."""
+    at, n = 0, len(buf)
+    while at < n:
+        head = frame_len_and_id(buf, at)
+        if head is None:
+            at += 1
+            continue
+        length, msgid = head
+        if at + length > n:
+            return
+        yield msgid, buf[at:at + length]
+        at += length
+
+
+def decode_frames(mav, buf: bytes) -> tuple[list, int]:
+    """([message, ...], frames dropped) of the whole frames in ``buf``, decoded by the pymavlink
+    ``MAVLink`` object ``mav`` (its dialect, CRC and signing checks). A frame it refuses (bad CRC
+    or signature, unknown message id) is dropped and counted, as a robust parser would."""
+    out, dropped = [], 0
+    decode = mav.decode
+    for _msgid, frame in split_frames(buf):
+        try:
+            out.append(decode(bytearray(frame)))
+        except Exception:  # pymavlink raises MAVError, struct.error, KeyError... on bad frames
+            dropped += 1
+    return out, dropped
