@@ -17,7 +17,7 @@ import socket
 import struct
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
@@ -470,12 +470,11 @@ def test_back_to_back_runs_ignore_participants_of_the_previous_run(router):
             master.close()
 
 
-def test_phases_step_in_order_with_one_message_and_one_ack_per_tick(router):
-    """Phase "sim" of tick k ends (every ack) before phase "ctl" of tick k starts, which ends
-    before "sim" of tick k+1 starts; each participant gets one tick message per tick."""
-    n_ticks = 60
-    events: list[tuple[int, str, int, str]] = []   # (monotonic ns, phase, k, start|ack)
-    lock = threading.Lock()
+def _run_phased(router: str, phases: dict[str, str], n_ticks: int,
+                work: Callable[[LockstepClock, str, str], bytes], **master_kw: Any) -> None:
+    """Participants ``{name: phase}`` as threads on one client session, each tick calling
+    ``work(clock, name, phase)`` and acking with what it returns; a master on another session
+    ticks phases ("sim", "ctl") for n_ticks. Raises what a participant raised."""
     errors: list[BaseException] = []
 
     def participant(bus: SwarmBus, name: str, phase: str) -> None:
@@ -486,32 +485,46 @@ def test_phases_step_in_order_with_one_message_and_one_ack_per_tick(router):
                         clock.wait_tick(timeout_s=10.0)
                     except ClockStopped:
                         return
-                    with lock:
-                        events.append((time.monotonic_ns(), phase, clock.tick_index, "start"))
-                    clock.drained()
-                    time.sleep(0.0005 * (1 + hash(name) % 3))   # some work of varying length
-                    with lock:
-                        events.append((time.monotonic_ns(), phase, clock.tick_index, "ack"))
-                    clock.ack()
-                    assert clock.ticks_seen == clock.tick_index + 1 and clock.gaps == 0
-        except BaseException as exc:  # noqa: BLE001 - reported below
+                    clock.ack(work(clock, name, phase))
+        except BaseException as exc:  # noqa: BLE001 - re-raised below
             errors.append(exc)
 
-    names = {f"sim-{i}": "sim" for i in range(2)} | {f"ctl-{i}": "ctl" for i in range(2)}
     with open_client(router) as sm, open_client(router) as sp, SwarmBus(sm, SWARM) as bm, \
             SwarmBus(sp, SWARM) as bp:
-        threads = [threading.Thread(target=participant, args=(bp, n, p)) for n, p in names.items()]
+        threads = [threading.Thread(target=participant, args=(bp, n, p)) for n, p in phases.items()]
         for t in threads:
             t.start()
-        with LockstepMaster(bm, set(names), quantum_s=0.1, two_phase=False,
-                            phases=("sim", "ctl")) as master:
+        with LockstepMaster(bm, set(phases), quantum_s=0.1, two_phase=False, phases=("sim", "ctl"),
+                            **master_kw) as master:
             master.wait_for_participants(timeout_s=20.0)
             master.run_until((n_ticks - 1) * 0.1)
             master.stop()
         for t in threads:
             t.join(10.0)
-    assert not errors, errors
-    by = {}
+    if errors:
+        raise errors[0]
+
+
+def test_phases_step_in_order_with_one_message_and_one_ack_per_tick(router):
+    """Phase "sim" of tick k ends (every ack) before phase "ctl" of tick k starts, which ends
+    before "sim" of tick k+1 starts; each participant gets one tick message per tick."""
+    n_ticks = 60
+    events: list[tuple[int, str, int, str]] = []   # (monotonic ns, phase, k, start|ack)
+    lock = threading.Lock()
+
+    def work(clock: LockstepClock, name: str, phase: str) -> bytes:
+        with lock:
+            events.append((time.monotonic_ns(), phase, clock.tick_index, "start"))
+        assert clock.ticks_seen == clock.tick_index + 1 and clock.gaps == 0
+        clock.drained()
+        time.sleep(0.0005 * (1 + hash(name) % 3))   # some work of varying length
+        with lock:
+            events.append((time.monotonic_ns(), phase, clock.tick_index, "ack"))
+        return b""
+
+    _run_phased(router, {f"sim-{i}": "sim" for i in range(2)} | {f"ctl-{i}": "ctl" for i in range(2)},
+                n_ticks, work)
+    by: dict[tuple[str, int, str], list[int]] = {}
     for ns, phase, k, what in events:
         by.setdefault((phase, k, what), []).append(ns)
     assert all(len(by[("sim", k, "ack")]) == 2 and len(by[("ctl", k, "start")]) == 2
@@ -537,7 +550,6 @@ def test_ack_payloads_come_back_with_the_next_tick_of_the_phase(router):
     n_ticks = 40
     collected: dict[int, dict[str, bytes]] = {}
     seen: dict[str, list[tuple[int, bytes]]] = {"sim-0": [], "sim-1": [], "ctl-0": []}
-    errors: list[BaseException] = []
 
     def on_ack_payload(name: str, k: int, payload: bytes) -> None:
         collected.setdefault(k, {})[name] = payload
@@ -548,33 +560,12 @@ def test_ack_payloads_come_back_with_the_next_tick_of_the_phase(router):
         prev = collected.get(k - 1, {})
         return b"|".join(prev[n] for n in sorted(prev))
 
-    def participant(bus: SwarmBus, name: str, phase: str) -> None:
-        try:
-            with LockstepClock(bus, name, phase=phase) as clock:
-                while True:
-                    try:
-                        clock.wait_tick(timeout_s=10.0)
-                    except ClockStopped:
-                        return
-                    seen[name].append((clock.tick_index, clock.tick_payload))
-                    clock.ack(f"{name}@{clock.tick_index}".encode() if phase == "sim" else b"")
-        except BaseException as exc:  # noqa: BLE001 - reported below
-            errors.append(exc)
+    def work(clock: LockstepClock, name: str, phase: str) -> bytes:
+        seen[name].append((clock.tick_index, clock.tick_payload))
+        return f"{name}@{clock.tick_index}".encode() if phase == "sim" else b""
 
-    phases = {"sim-0": "sim", "sim-1": "sim", "ctl-0": "ctl"}
-    with open_client(router) as sm, open_client(router) as sp, SwarmBus(sm, SWARM) as bm, \
-            SwarmBus(sp, SWARM) as bp:
-        threads = [threading.Thread(target=participant, args=(bp, n, p)) for n, p in phases.items()]
-        for t in threads:
-            t.start()
-        with LockstepMaster(bm, set(phases), quantum_s=0.1, two_phase=False, phases=("sim", "ctl"),
-                            tick_payload=tick_payload, on_ack_payload=on_ack_payload) as master:
-            master.wait_for_participants(timeout_s=20.0)
-            master.run_until((n_ticks - 1) * 0.1)
-            master.stop()
-        for t in threads:
-            t.join(10.0)
-    assert not errors, errors
+    _run_phased(router, {"sim-0": "sim", "sim-1": "sim", "ctl-0": "ctl"}, n_ticks, work,
+                tick_payload=tick_payload, on_ack_payload=on_ack_payload)
     for name in ("sim-0", "sim-1"):
         assert [k for k, _ in seen[name]] == list(range(n_ticks))
         for k, payload in seen[name][1:]:

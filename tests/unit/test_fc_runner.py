@@ -61,13 +61,20 @@ def _recv_types(sock: socket.socket, codec: MavlinkCodec, seconds: float) -> lis
     return out
 
 
-def test_tick_pacer_steps_exactly_to_each_tick_and_acks_after_sending() -> None:
+def _ticked_fc(speedup: float):
+    """(flight controller on a counting tick source, its tick source, the API link, the client
+    socket the link sends to)."""
     airship = Airship.from_model_file(MODEL, p0_ned_m=(0.0, 0.0, -10.0))
-    ticks = CountingTicks(FreeRunningClock(quantum_s=0.1, speedup=20.0))
+    ticks = CountingTicks(FreeRunningClock(quantum_s=0.1, speedup=speedup))
     fc = FlightController(airship, ticks, FcConfig(sysid=4, origin=GeoPoint(47.4, 8.5, 500.0), links=("api",)),
                           link_clock=ticks)
     cli = _client()
     link = UdpLink("api", MavlinkCodec(4), ("127.0.0.1", 0), cli.getsockname())
+    return fc, ticks, link, cli
+
+
+def test_tick_pacer_steps_exactly_to_each_tick_and_acks_after_sending() -> None:
+    fc, ticks, link, cli = _ticked_fc(20.0)
     runner = Runner(fc, [link], TickPacer(ticks))
     try:
         for _ in range(5):
@@ -107,12 +114,7 @@ def test_real_time_pacer_follows_the_speedup() -> None:
 
 
 def test_tick_pacer_acks_with_the_payload_of_the_state_just_stepped() -> None:
-    airship = Airship.from_model_file(MODEL, p0_ned_m=(0.0, 0.0, -10.0))
-    ticks = CountingTicks(FreeRunningClock(quantum_s=0.1, speedup=50.0))
-    fc = FlightController(airship, ticks, FcConfig(sysid=4, origin=GeoPoint(47.4, 8.5, 500.0), links=("api",)),
-                          link_clock=ticks)
-    cli = _client()
-    link = UdpLink("api", MavlinkCodec(4), ("127.0.0.1", 0), cli.getsockname())
+    fc, ticks, link, cli = _ticked_fc(50.0)
     stamped = []
     runner = Runner(fc, [link], TickPacer(ticks, ack_payload=lambda: (stamped.append(fc.state.t_s),
                                                                        b"\x01")[1]))
