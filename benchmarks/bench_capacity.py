@@ -20,7 +20,7 @@ measured for --sim-seconds of sim time:
 "Holds real time" = window speed-up >= 0.99, lag at the window's end <= 2 quanta (0.2 s), and
 every airship's telemetry rate within 5 % of 5 Hz in both sim and wall time.
 
-Memory guard: after the first N is measured, an N whose extrapolated RSS (per-airship RSS x N +
+Memory guard: after the first N is measured, an N whose extrapolated PSS (per-airship PSS x N +
 launcher) exceeds --mem-limit-gb (default 18) or what the machine has available is not run
 ("not run: would need X GB"). Everything is stopped between points.
 
@@ -230,7 +230,9 @@ def main() -> None:
             file=sys.stderr,
             flush=True,
         )
-        per_airship_gib = p["rss_mib_per_airship"] / 1024
+        # PSS, not RSS: the airships share their interpreter's and libraries' pages, and RSS
+        # counts them once per process (276 MiB RSS, 137 MiB PSS per airship at N = 50).
+        per_airship_gib = p["pss_mib_per_airship"] / 1024
         launcher_gib = p["per_process_type"].get("launcher", {}).get("rss_mib_max", 0) / 1024
     held = [p["n"] for p in points if p.get("holds_real_time")]
     print(

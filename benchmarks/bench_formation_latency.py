@@ -12,9 +12,11 @@ filter so only the packets below are copied) runs in a separate capture process 
   SET_POSITION_TARGET_LOCAL_NED (the module of airship f sending its setpoint); its
   time_boot_ms is the module's tick time.
 
-A module publishes its own position sample first thing in the work phase of tick k, before it
-sends its own setpoint of tick k. So an L of airship s belongs to tick k = time_boot_ms / quantum
-of s's own next setpoint. A follower f of s waits for s's sample of tick k and acts on it with its
+A module publishes its vehicle's state of tick k (the SITLs step first in each tick, docs/
+transport.md "Phases"), so an L of airship s belongs to tick k = the time_boot_ms of the
+GLOBAL_POSITION_INT it carries / quantum. (Before the phases this was read off s's own next
+setpoint; Zenoh's transmit thread can put L on the wire after s's own setpoint datagram, and then
+that pairing was one tick off: ~1 % of the samples at ~100 ms, the whole p99.) A follower f of s waits for s's sample of tick k and acts on it with its
 setpoint of the same tick (autopilot/module.py, leader_sync "tick", the default in lockstep):
 latency = t(S_f, k) - t(L_s, k). With --leader-sync previous the modules run the old way
 (AIRSHIP_LEADER_SYNC=previous: they read at tick k+1 what was sent at tick k, docs/transport.md)
@@ -36,7 +38,6 @@ Needs CAP_NET_RAW (root) for the packet socket.
 from __future__ import annotations
 
 import argparse
-import bisect
 import json
 import logging
 import multiprocessing as mp
@@ -177,47 +178,29 @@ def latencies(
     lag_ticks: int = 1,
 ) -> tuple[list[float], dict]:
     """Latency samples (ms) of every (leader, follower) pair: L(k) of the leader -> the
-    follower's setpoint of tick k + lag_ticks (see the module docstring; measure() passes 0 for
-    modules with leader sync "tick", 1 for "previous")."""
-    sp_by_port: dict[int, list[tuple[int, int]]] = {}
-    for t, port, tb in setp_ev:
-        sp_by_port.setdefault(port, []).append((t, tb))
-    for v in sp_by_port.values():
-        v.sort()
+    follower's first setpoint of tick k + lag_ticks (see the module docstring; measure() passes 0
+    for modules with leader sync "tick", 1 for "previous"). The tick of L is the time_boot_ms of
+    the GLOBAL_POSITION_INT it carries: a module publishes its vehicle's state of the tick."""
     id_of_port = {p: i for i, p in port_of.items()}
-    own: dict[int, list[tuple[int, int]]] = {}
-    for port, v in sp_by_port.items():
-        if port in id_of_port:
-            own[id_of_port[port]] = v
     first_at: dict[tuple[int, int], int] = {}
-    for port, v in sp_by_port.items():
+    for t, port, tb in sorted(setp_ev):
         i = id_of_port.get(port)
-        for t, tb in v:
+        if i is not None:
             first_at.setdefault((i, tb // quantum_ms), t)
-    by_leader: dict[int, list[int]] = {}
-    for t, sysid, _tb in leader_ev:
-        by_leader.setdefault(sysid, []).append(t)
+    followers: dict[int, list[int]] = {}
+    for lead, fol in pairs:
+        followers.setdefault(lead, []).append(fol)
     out: list[float] = []
     unmatched = 0
-    per_pair = {}
-    for lead, fol in pairs:
-        ls = sorted(by_leader.get(lead, []))
-        mine = own.get(lead, [])
-        times = [t for t, _ in mine]
-        samples = []
-        for t_l in ls:
-            j = bisect.bisect_right(times, t_l)
-            if j >= len(mine):
-                unmatched += 1
-                continue
-            k = mine[j][1] // quantum_ms
-            t_f = first_at.get((fol, k + lag_ticks))
+    per_pair = {f"{lead}->{fol}": 0 for lead, fol in pairs}
+    for t_l, sysid, tb in leader_ev:
+        for fol in followers.get(sysid, []):
+            t_f = first_at.get((fol, tb // quantum_ms + lag_ticks))
             if t_f is None or t_f < t_l:
                 unmatched += 1
                 continue
-            samples.append((t_f - t_l) / 1e6)
-        per_pair[f"{lead}->{fol}"] = len(samples)
-        out.extend(samples)
+            out.append((t_f - t_l) / 1e6)
+            per_pair[f"{sysid}->{fol}"] += 1
     return out, {"unmatched": unmatched, "samples_per_pair": per_pair}
 
 
@@ -278,6 +261,10 @@ def measure(
         stop.set()
         res = q.get(timeout=60.0)
         cap.join(10.0)
+        if os.environ.get("BENCH_LATENCY_DUMP"):
+            # Raw capture events, for looking into a tail: {"leader": [(t_ns, sysid, time_boot_ms)],
+            # "setpoints": [(t_ns, port, time_boot_ms)], ...}
+            Path(os.environ["BENCH_LATENCY_DUMP"]).write_text(json.dumps({**res, "port_of": port_of}))
         for c in clients:
             c.close()
     samples, info = latencies(
