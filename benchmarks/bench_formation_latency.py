@@ -53,6 +53,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from airship_common.mavframes import split_frames  # noqa: E402
 from swarm_bench_util import (
     DEFAULT_PORT_OFFSET,
     load,
@@ -137,15 +138,10 @@ def _capture(router_port: int, udp_lo: int, udp_hi: int, stop, ready, q) -> None
         proto = data[9]
         if proto == 17:
             dport = struct.unpack_from(">H", data, ihl + 2)[0]
-            p = data[ihl + 8 :]
-            at = 0
-            while at + 12 <= len(p) and p[at] == 0xFD:
-                plen = p[at + 1]
-                msgid = p[at + 7] | (p[at + 8] << 8) | (p[at + 9] << 16)
-                if msgid == MSG_SET_POSITION_TARGET_LOCAL_NED:
-                    body = bytes(p[at + 10 : at + 10 + plen]) + b"\0" * 4
+            for msgid, frame in split_frames(data[ihl + 8 :]):
+                if msgid == MSG_SET_POSITION_TARGET_LOCAL_NED and frame[0] == 0xFD:
+                    body = bytes(frame[10 : 10 + frame[1]]) + b"\0" * 4
                     setp_ev.append((t_ns, dport, struct.unpack_from("<I", body)[0]))
-                at += 12 + plen + (13 if p[at + 2] & 1 else 0)
         elif proto == 6:
             doff = ((data[ihl + 12] >> 4) & 0xF) * 4
             p = data[ihl + doff :]
