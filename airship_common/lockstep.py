@@ -46,7 +46,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import zenoh
@@ -166,6 +166,8 @@ class LockstepStats:
     the participants' work."""
     resent_messages: int
     """Tick messages re-published because acks were slow or lost."""
+    mean_phase_s: dict[str, float] = field(default_factory=dict)
+    """Per phase: mean wall time from publishing its tick message to its last ack (s)."""
 
 
 class LockstepMaster:
@@ -257,6 +259,9 @@ class LockstepMaster:
         self._behind = 0
         self._max_lag_s = 0.0
         self._rt_sum_s = 0.0
+        self._t_phase = 0.0
+        self._phase_sum_s: dict[str, float] = {}
+        self._phase_n: dict[str, int] = {}
         self._resent = 0
         self._phase_msg = b""
         self._last_behind_log = -math.inf
@@ -410,9 +415,14 @@ class LockstepMaster:
                     self._phase_msg = _TICK.pack(self.run_id, k, k * self.quantum_s, _FLAG_SEND)
                     self._put_unlocked(self._phase_msg)
                 self._wait_acks(k, deadline, "ack")
+                t_acked = time.monotonic()
+                phase = self._tick_phases[self._phase_i]
+                self._phase_sum_s[phase] = self._phase_sum_s.get(phase, 0.0) + t_acked - self._t_phase
+                self._phase_n[phase] = self._phase_n.get(phase, 0) + 1
                 if self._phase_i + 1 >= len(self._tick_phases):
                     break
                 self._start_phase(self._phase_i + 1)
+                self._t_phase = t_acked
                 self._put_unlocked(self._phase_msg)
             self._pending_k = None
         now = time.monotonic()
@@ -442,6 +452,7 @@ class LockstepMaster:
             behind_ticks=self._behind,
             max_lag_s=self._max_lag_s,
             mean_round_trip_s=(self._rt_sum_s / ticks) if ticks else 0.0,
+            mean_phase_s={p: self._phase_sum_s[p] / n for p, n in self._phase_n.items()},
             resent_messages=self._resent,
         )
 
@@ -580,7 +591,7 @@ class LockstepMaster:
             self._pending_k = k
             self._next_k = k + 1
             self._start_phase(0)
-        self._t_publish = time.monotonic()
+        self._t_publish = self._t_phase = time.monotonic()
         self._tick_pub.put(self._phase_msg)
 
     def _start_phase(self, i: int) -> None:

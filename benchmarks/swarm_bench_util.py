@@ -158,6 +158,8 @@ def lockstep_stats(master) -> dict:
     for k, v in list(d.items()):
         if isinstance(v, float):
             d[k] = round(v, 6)
+        elif isinstance(v, dict):
+            d[k] = {kk: round(vv, 6) for kk, vv in v.items()}
         elif isinstance(v, (set, frozenset, tuple, list)):
             d[k] = sorted(v) if isinstance(v, (set, frozenset)) else list(v)
     return d
