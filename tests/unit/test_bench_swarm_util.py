@@ -43,20 +43,25 @@ def test_read_proc_sees_this_process_burn_cpu() -> None:
     assert util.read_proc(2**22 + 12345) is None
 
 
-def test_latency_pairs_leader_tick_k_with_follower_tick_k_plus_1() -> None:
+def test_latency_pairs_a_leader_sample_with_the_tick_of_the_state_it_carries() -> None:
     ms = 1_000_000
     port_of = {1: 100, 2: 200}
-    # Tick k = 5 at 0 ms: the leader publishes at 1 ms, then sends its own setpoint (tick 5) at
-    # 2 ms; the follower's tick-5 setpoint at 3 ms is AFTER the leader's message but does not use
-    # it. Tick 6 at 100 ms: the follower's setpoint at 104 ms is the one that does.
-    leader = [(1 * ms, 1, 400)]
+    # Tick 5 at 0 ms: the leader's sample (its vehicle's state of tick 5, time_boot_ms 500)
+    # reaches the wire at 2.5 ms, after the leader's own setpoint of tick 5 (2 ms: Zenoh's
+    # transmit thread was late); the follower acts on it with its setpoint of tick 5 at 3 ms.
+    leader = [(int(2.5 * ms), 1, 500)]
     setpoints = [
         (2 * ms, 100, 500),
         (3 * ms, 200, 500),
         (102 * ms, 100, 600),
         (104 * ms, 200, 600),
     ]
-    samples, info = lat.latencies(leader, setpoints, [(1, 2)], port_of, 100)
-    assert samples == [pytest.approx(103.0)]
-    assert info["unmatched"] == 0
+    samples, info = lat.latencies(leader, setpoints, [(1, 2)], port_of, 100, lag_ticks=0)
+    assert samples == [pytest.approx(0.5)] and info["unmatched"] == 0
+    # Leader sync "previous": the follower acts on it one tick later.
+    samples, info = lat.latencies(leader, setpoints, [(1, 2)], port_of, 100, lag_ticks=1)
+    assert samples == [pytest.approx(101.5)] and info["unmatched"] == 0
+    # A follower setpoint before the sample cannot have used it: unmatched, not a negative latency.
+    samples, info = lat.latencies([(4 * ms, 1, 500)], setpoints, [(1, 2)], port_of, 100, lag_ticks=0)
+    assert samples == [] and info["unmatched"] == 1
     assert lat.pct([1.0, 2.0, 3.0, 4.0, 100.0], 50) == 3.0
