@@ -141,7 +141,8 @@ class FlightController:
         self.last_setpoint_rejection = ""
         self.dispatcher = CommandDispatcher(self)
         self.scheduler = tm.StreamScheduler(self.links, self._default_interval_s)
-        self.params.add_listener(lambda name, _v: self.scheduler.invalidate() if name.startswith("SR_") else None)
+        rate_params = frozenset(tm.STREAM_RATE_PARAM.values())
+        self.params.add_listener(lambda name, _v: self.scheduler.invalidate() if name in rate_params else None)
         first = 1 if config.personality is Personality.ARDUPILOT else 0
         self.sequencer = MissionSequencer(first_seq=first)
         self.mission = MissionServer(
@@ -280,7 +281,9 @@ class FlightController:
         built: dict[int, Any] = {}  # one message per stream and instant, whichever links it goes to
         for link, due in dues:
             for msgid in due:
-                msg = built[msgid] if msgid in built else built.setdefault(msgid, self._build(msgid, frame))
+                if msgid not in built:
+                    built[msgid] = self._build(msgid, frame)
+                msg = built[msgid]
                 if msg is not None:
                     self.outbox.send(link, msg)
 

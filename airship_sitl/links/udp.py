@@ -297,7 +297,9 @@ class UdpLink:
         self._send_datagrams(grams, heartbeat)
 
     def _send_datagrams(self, grams: list[bytes], heartbeat: bool = False) -> None:
-        self._read_errors()
+        # No error-queue read here: a refusal queued since the last batch is reported by the
+        # next system call on the socket (the run loop's receive, or the first sendto below)
+        # as ECONNREFUSED, and both drain the queue then.
         now = time.monotonic()
         c = self.codec.counters
         for addr in self._targets():

@@ -251,6 +251,27 @@ def test_request_message_and_message_interval() -> None:
     assert per_link("gcs", "ATTITUDE") == pytest.approx(10, abs=1)
 
 
+def test_a_stream_rate_parameter_set_over_mavlink_changes_the_stream_at_once() -> None:
+    v = Vehicle()
+    per_link = lambda link, kind: sum(1 for _, ln, m in v.log if ln == link and m.get_type() == kind)
+    v.log.clear()
+    v.run(5.0)
+    assert per_link("gcs", "GLOBAL_POSITION_INT") == pytest.approx(25, abs=1)   # SR_POS_HZ = 5
+    v.send(mav.MAVLink_param_set_message(3, 1, b"SR_POS_HZ", 10.0, mav.MAV_PARAM_TYPE_REAL32))
+    v.log.clear()
+    v.run(5.0)
+    assert per_link("gcs", "GLOBAL_POSITION_INT") == pytest.approx(50, abs=1)
+    v.send(mav.MAVLink_param_set_message(3, 1, b"SR_POS_HZ", 0.0, mav.MAV_PARAM_TYPE_REAL32))
+    v.log.clear()
+    v.run(2.0)
+    assert per_link("gcs", "GLOBAL_POSITION_INT") == 0 and per_link("gcs", "ATTITUDE") > 5
+    # A parameter that is no stream rate leaves the schedule alone.
+    rebuilt = []
+    v.fc.scheduler.invalidate = lambda: rebuilt.append(1)
+    v.send(mav.MAVLink_param_set_message(3, 1, b"MIS_TAKEOFF_ALT", 12.0, mav.MAV_PARAM_TYPE_REAL32))
+    assert rebuilt == []
+
+
 def test_offboard_needs_stream_and_loss_fails_safe() -> None:
     v = Vehicle(start_h=10.0)
     v.cmd(400, 1)
