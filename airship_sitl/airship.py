@@ -77,6 +77,31 @@ class Airship:
         self.reset(np.asarray(p0_ned_m, dtype=float), yaw0_rad)
 
     @classmethod
+    def warm_up(cls, model: AirshipModel, dt_s: float = 0.02) -> None:
+        """Compile every kernel a flight can call: a scratch airship stepped once under each
+        reference type, and the windy path's kernels run on copies of its arrays. Call before a
+        process says it is ready, so JIT compilation never stalls a link loop (a stall over
+        0.5 s times MAVSDK out)."""
+        from airship_sitl.control.references import (HeadingSpeedAltitude, PositionTarget,
+                                                     VelocityTarget)
+
+        scratch = cls(model, p0_ned_m=(0.0, 0.0, -10.0), dt_s=dt_s)
+        for ref in (Idle(), PositionTarget((20.0, 0.0, -10.0), None, None),
+                    VelocityTarget((1.0, 0.0, 0.1), 0.0, 0.0),
+                    HeadingSpeedAltitude(0.1, 1.0, 10.0, 0.01, 0.0, 0.1),
+                    PositionTarget((0.0, 0.0, 0.0), None, 0.5)):
+            for _ in range(3):
+                scratch.step(ref)
+        # The scratch airship flies in calm air; the windy kernels (wind and disturbance arrays
+        # writable there) on copies, so no wind object is ever stepped.
+        for vw, tau in ((np.zeros(3), np.zeros(6)), (np.zeros(3), scratch._tau_disturbance())):
+            ll.closed_loop_rk4(scratch.x.copy(), scratch._ref.copy(), scratch._loop.copy(),
+                               scratch._gains, scratch._obs, vw, tau, scratch.dt_s, np.zeros(4),
+                               *scratch._args)
+            dyn.observe(scratch.x, vw, scratch._obs[dyn.O_V:dyn.O_V + 3], scratch.dt_s,
+                        *scratch._obs_args)
+
+    @classmethod
     def from_model_file(cls, path: str | Path, **kwargs) -> "Airship":
         """Build from a model file in configs/airships/ (see Airship.__init__ for kwargs)."""
         return cls(load_airship_model(path), **kwargs)

@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--clock", choices=["realtime", "lockstep"], default="realtime",
                    help="realtime: paced by --speedup; lockstep: ticks of the swarm's LockstepMaster on --bus")
     p.add_argument("--bus", action="append", default=None,
-                   help="Zenoh router endpoint (repeatable): lockstep clock and the other airships' positions")
+                   help="Zenoh router endpoint (repeatable): the lockstep clock, whose ticks bring the other airships' true positions")
     p.add_argument("--swarm", default="default", help="swarm id (Zenoh key prefix)")
     p.add_argument("--env", default=None, help="environment file (WindConfig keys): wind and turbulence")
     p.add_argument("--dt", type=float, default=0.02, help="physics step, s")
@@ -99,28 +99,6 @@ def _signing_key(arg: Optional[str]) -> Optional[bytes]:
     if len(key) != 32:
         raise SystemExit(f"airship-sitl: --signing-key must be 32 bytes (64 hex digits), got {len(key)}")
     return key
-
-
-def _warm_up(scratch) -> None:
-    """Step a scratch copy of the airship under every reference type once, so JIT compilation
-    happens before "ready" and never stalls the link loop (a stall > 0.5 s times MAVSDK out)."""
-    from airship_sitl.control.references import HeadingSpeedAltitude, Idle, PositionTarget, VelocityTarget
-
-    import numpy as np
-
-    from airship_sitl.control import lowlevel as ll
-    from airship_sitl.physics import dynamics as dyn
-
-    for ref in (Idle(), PositionTarget((20.0, 0.0, -10.0), None, None), VelocityTarget((1.0, 0.0, 0.1), 0.0, 0.0),
-                HeadingSpeedAltitude(0.1, 1.0, 10.0, 0.01, 0.0, 0.1), PositionTarget((0.0, 0.0, 0.0), None, 0.5)):
-        for _ in range(3):
-            scratch.step(ref)
-    # The windy path's kernels (wind and disturbance arrays are writable there), on copies: the
-    # scratch airship has no wind, and the real one's wind objects must not be stepped.
-    for vw, tau in ((np.zeros(3), np.zeros(6)), (np.zeros(3), scratch._tau_disturbance())):
-        ll.closed_loop_rk4(scratch.x.copy(), scratch._ref.copy(), scratch._loop.copy(), scratch._gains,
-                           scratch._obs, vw, tau, scratch.dt_s, np.zeros(4), *scratch._args)
-        dyn.observe(scratch.x, vw, scratch._obs[dyn.O_V:dyn.O_V + 3], scratch.dt_s, *scratch._obs_args)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -172,7 +150,7 @@ def _run(args: argparse.Namespace) -> int:
 
         wind, disturbance = build_environment(load_yaml_model(args.env, WindConfig), args.id, model.tau_max)
     airship = Airship(model, p0_ned_m=p0, yaw0_rad=yaw0, dt_s=args.dt, wind=wind, disturbance=disturbance)
-    _warm_up(Airship(model, p0_ned_m=(0.0, 0.0, -10.0), dt_s=args.dt))
+    Airship.warm_up(model, args.dt)
     # The model's station-keeping radius scales the navigation defaults.
     accept_radius_m = airship.limits.accept_radius_m
 
