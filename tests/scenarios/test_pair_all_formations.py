@@ -25,10 +25,10 @@ BOUNDS = {"column": (5.0, 5.0), "oblique_right": (5.0, 5.0), "oblique_left": (5.
           "line_right": (10.0, 10.0), "line_left": (10.0, 10.0)}
 # Settling allowance (s) per formation where it differs from the card's settle_time_s (90 s). The
 # obliques settled in 65-79 s until the formation terms that made paper_fig6 and paper_fig8 pass
-# (leader-drift matching, speed law at the anticipated distance, commits 7328de3 and a2f2f54);
-# since then this card's crosswind switches take 95 s (right) and 136 s (left): a regression,
-# stated in docs/attractor_dynamics.md section 4.2. Once settled they hold 5 % / 5 deg.
-SETTLE_S = {"oblique_right": 150.0, "oblique_left": 150.0}
+# (leader-drift matching, speed law at the anticipated distance, commits 7328de3 and a2f2f54),
+# then in 95 s / 136 s; since the phased lockstep in 47 s (right) and 96.5 s (left, its
+# crosswind switch: docs/attractor_dynamics.md section 4.2). Once settled they hold 5 % / 5 deg.
+SETTLE_S = {"oblique_left": 110.0}
 
 pytestmark = pytest.mark.slow
 
