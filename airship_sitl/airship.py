@@ -92,6 +92,7 @@ class Airship:
                     PositionTarget((0.0, 0.0, 0.0), None, 0.5)):
             for _ in range(3):
                 scratch.step(ref)
+            scratch.step_n(ref, 2)
         # The scratch airship flies in calm air; the windy kernels (wind and disturbance arrays
         # writable there) on copies, so no wind object is ever stepped.
         for vw, tau in ((np.zeros(3), np.zeros(6)), (np.zeros(3), scratch._tau_disturbance())):
@@ -100,6 +101,27 @@ class Airship:
                                *scratch._args)
             dyn.observe(scratch.x, vw, scratch._obs[dyn.O_V:dyn.O_V + 3], scratch.dt_s,
                         *scratch._obs_args)
+
+    @property
+    def batchable(self) -> bool:
+        """Calm air and no body disturbance: `step_n` can take several steps in one call."""
+        return self._calm and self._no_disturbance
+
+    def step_n(self, reference: Reference, n: int) -> tuple[VehicleState, list[float]]:
+        """`n` calls of `step(reference)` in one compiled call (calm air, no disturbance only:
+        `batchable`); the same trajectory. Returns the state after the last step and
+        |T_port| + |T_stbd| + |T_stern| (N) after each step (what a per-step caller would have
+        read off each state's actuators)."""
+        if not self.batchable:
+            raise RuntimeError("step_n needs calm air and no body disturbance")
+        ll.encode_reference(reference, self._ref)
+        self.x, o, self._saturated, thrust = ll.closed_loop_steps_calm(
+            n, self.x, self._ref, self._loop, self._gains, self._obs, _ZERO6, self.dt_s,
+            self._u_cmd, *self._args)
+        for _ in range(n):
+            self.t_s += self.dt_s
+        self._publish(o)
+        return self._state, thrust.tolist()
 
     @classmethod
     def from_model_file(cls, path: str | Path, **kwargs) -> "Airship":

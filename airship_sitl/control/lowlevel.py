@@ -560,3 +560,20 @@ def closed_loop_step_calm(x: np.ndarray, ref: np.ndarray, S: np.ndarray, G: np.n
     v_prev = o[_dyn.O_V:_dyn.O_V + 3]
     on = _dyn.observe(xn, vw, v_prev, dt, P, MRB, MA, DL, strip_x, strip_Ddx)
     return xn, on, sat
+
+
+@njit(**_JIT)
+def closed_loop_steps_calm(n: int, x: np.ndarray, ref: np.ndarray, S: np.ndarray, G: np.ndarray,
+                           o: np.ndarray, tau_dist: np.ndarray, dt: float, u_cmd: np.ndarray,
+                           P: np.ndarray, MRB: np.ndarray, MA: np.ndarray, Minv: np.ndarray,
+                           DL: np.ndarray, strip_x: np.ndarray, strip_Ddx: np.ndarray):
+    """`n` steps of `closed_loop_step_calm` under one reference, in one call: returns (x after
+    n dt, its observation vector, saturated in the last step, |T_port| + |T_stbd| + |T_stern|
+    (N) after each step). The same arithmetic as n single calls, so the same trajectory."""
+    thrust = np.empty(n)
+    sat = False
+    for i in range(n):
+        x, o, sat = closed_loop_step_calm(x, ref, S, G, o, tau_dist, dt, u_cmd, P, MRB, MA, Minv,
+                                          DL, strip_x, strip_Ddx)
+        thrust[i] = abs(x[_dyn.IX_ACT]) + abs(x[_dyn.IX_ACT + 1]) + abs(x[_dyn.IX_ACT + 3])
+    return x, o, sat, thrust

@@ -257,6 +257,14 @@ class FlightController:
         """Step physics in dt_s steps up to sim time t_s (the last step ends at or before t_s),
         then run every protocol timer due."""
         dt = self.airship.dt_s
+        if self._batchable():
+            # Steps until t_s, counted with the same float accumulation as the loop below.
+            n, t = 0, self.airship.state.t_s
+            while t + 0.5 * dt <= t_s:
+                t += dt
+                n += 1
+            if n > 1:
+                self._step_batch(n)
         while self.airship.state.t_s + 0.5 * dt <= t_s:
             self._step()
         self.service()
@@ -331,6 +339,29 @@ class FlightController:
         self._after_step(new)
         if not self.armed:
             self._moor(new)
+
+    def _batchable(self) -> bool:
+        """The steps up to the next tick can be taken in one compiled call: OFFBOARD on a
+        setpoint (the reference is the setpoint's, the same at every step: setpoints arrive and
+        failsafes are judged between calls) in calm air without body disturbance."""
+        return (self.armed and self.mode is FlightMode.OFFBOARD and self._sp_ref is not None
+                and self.airship.batchable)
+
+    def _step_batch(self, n: int) -> None:
+        """`n` × `_step` in OFFBOARD (see `_batchable`): one compiled call for the physics; the
+        battery integrated step by step from each step's thrust, as `_battery` does."""
+        ref = self._sp_ref
+        self._reference = ref
+        t_prev = self.airship.state.t_s
+        new, thrusts = self.airship.step_n(ref, n)
+        i_idle, i_per_n = self.params["BAT_I_IDLE"], self.params["BAT_I_PER_N"]
+        dt_s = self.airship.dt_s
+        for thrust in thrusts:
+            t_new = t_prev + dt_s
+            self._bat_a = i_idle + i_per_n * thrust
+            self._bat_mah += self._bat_a * max(t_new - t_prev, 0.0) / 3.6
+            t_prev = t_new
+        self._after_step(new)
 
     def _moor(self, s: VehicleState) -> None:
         """Disarmed on the ground the airship is moored: held at rest at ground level. (The physics

@@ -272,6 +272,35 @@ def test_a_stream_rate_parameter_set_over_mavlink_changes_the_stream_at_once() -
     assert rebuilt == []
 
 
+def test_offboard_steps_of_a_tick_in_one_call_fly_exactly_the_single_steps() -> None:
+    """OFFBOARD in calm air takes a tick's physics steps in one compiled call (`_step_batch`):
+    the state, the battery and the telemetry are those of one step at a time, bit for bit."""
+    runs = []
+    for batched in (True, False):
+        v = Vehicle(start_h=10.0)
+        if not batched:
+            v.fc._batchable = lambda: False
+        calls = []
+        real = v.fc._step_batch
+        v.fc._step_batch = lambda n, real=real: (calls.append(n), real(n))[1]
+        v.cmd(400, 1)
+        for i in range(60):                                  # a turning, climbing setpoint at 10 Hz
+            yaw = 0.02 * i
+            v.send(mav.MAVLink_set_position_target_local_ned_message(
+                0, 3, 1, mav.MAV_FRAME_LOCAL_NED, 0x09C7 & ~0x0400, 0, 0, -12.0 - 0.05 * i,
+                2.0 * math.cos(yaw), 2.0 * math.sin(yaw), 0.0, 0, 0, 0, yaw, 0))
+            if i == 1:
+                assert v.cmd(176, 1, 6, 0).result == 0
+            v.run(0.1)
+        s = v.fc.state
+        runs.append((np.concatenate([s.p_ned_m, s.v_ned_mps, s.q_ned_body, s.omega_body_radps]).tolist(),
+                     v.fc._bat_mah, [m.to_dict() for m in v.msgs("GLOBAL_POSITION_INT")], calls))
+    (x_b, bat_b, gpi_b, calls_b), (x_s, bat_s, gpi_s, calls_s) = runs
+    assert calls_b and set(calls_b) == {5} and calls_s == []  # batched 5 steps per tick, or never
+    assert x_b == x_s and bat_b == bat_s and gpi_b == gpi_s
+    assert runs[0][0][3] > 1.0                              # it flew
+
+
 def test_offboard_needs_stream_and_loss_fails_safe() -> None:
     v = Vehicle(start_h=10.0)
     v.cmd(400, 1)
