@@ -258,13 +258,13 @@ class FlightController:
         then run every protocol timer due."""
         dt = self.airship.dt_s
         if self._batchable():
-            # Steps until t_s, counted with the same float accumulation as the loop below.
-            n, t = 0, self.airship.state.t_s
+            # The step times up to t_s, accumulated as the airship accumulates its own.
+            t, ends = self.airship.state.t_s, []
             while t + 0.5 * dt <= t_s:
                 t += dt
-                n += 1
-            if n > 1:
-                self._step_batch(n)
+                ends.append(t)
+            if len(ends) > 1:
+                self._step_batch(ends)
         while self.airship.state.t_s + 0.5 * dt <= t_s:
             self._step()
         self.service()
@@ -347,20 +347,16 @@ class FlightController:
         return (self.armed and self.mode is FlightMode.OFFBOARD and self._sp_ref is not None
                 and self.airship.batchable)
 
-    def _step_batch(self, n: int) -> None:
-        """`n` × `_step` in OFFBOARD (see `_batchable`): one compiled call for the physics; the
-        battery integrated step by step from each step's thrust, as `_battery` does."""
+    def _step_batch(self, ends: list[float]) -> None:
+        """One `_step` per end time in `ends` (s), in OFFBOARD (see `_batchable`): one compiled
+        call for the physics, the battery integrated step by step from each step's thrust."""
         ref = self._sp_ref
         self._reference = ref
         t_prev = self.airship.state.t_s
-        new, thrusts = self.airship.step_n(ref, n)
-        i_idle, i_per_n = self.params["BAT_I_IDLE"], self.params["BAT_I_PER_N"]
-        dt_s = self.airship.dt_s
-        for thrust in thrusts:
-            t_new = t_prev + dt_s
-            self._bat_a = i_idle + i_per_n * thrust
-            self._bat_mah += self._bat_a * max(t_new - t_prev, 0.0) / 3.6
-            t_prev = t_new
+        new, thrusts = self.airship.step_n(ref, len(ends))
+        for t_end, thrust in zip(ends, thrusts):
+            self._battery_draw(thrust, t_end - t_prev)
+            t_prev = t_end
         self._after_step(new)
 
     def _moor(self, s: VehicleState) -> None:
@@ -533,10 +529,14 @@ class FlightController:
     def _battery(self, s: VehicleState, dt: float) -> None:
         a = s.actuators
         if self.armed:
-            thrust = abs(a.T_port_n) + abs(a.T_stbd_n) + abs(a.T_stern_n)
-            self._bat_a = self.params["BAT_I_IDLE"] + self.params["BAT_I_PER_N"] * thrust
+            self._battery_draw(abs(a.T_port_n) + abs(a.T_stbd_n) + abs(a.T_stern_n), dt)
         else:
             self._bat_a = self.params["BAT_I_IDLE"]
+            self._bat_mah += self._bat_a * max(dt, 0.0) / 3.6
+
+    def _battery_draw(self, thrust_n: float, dt: float) -> None:
+        """Armed: the current of total thrust `thrust_n` (N) drawn for `dt` (s)."""
+        self._bat_a = self.params["BAT_I_IDLE"] + self.params["BAT_I_PER_N"] * thrust_n
         self._bat_mah += self._bat_a * max(dt, 0.0) / 3.6
 
     # ------------------------------------------------------------------ modes & operations

@@ -282,7 +282,7 @@ def test_offboard_steps_of_a_tick_in_one_call_fly_exactly_the_single_steps() -> 
             v.fc._batchable = lambda: False
         calls = []
         real = v.fc._step_batch
-        v.fc._step_batch = lambda n, real=real: (calls.append(n), real(n))[1]
+        v.fc._step_batch = lambda ends, real=real: (calls.append(len(ends)), real(ends))[1]
         v.cmd(400, 1)
         for i in range(60):                                  # a turning, climbing setpoint at 10 Hz
             yaw = 0.02 * i
