@@ -194,7 +194,6 @@ def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus
 
     link_clock = WallClock(1.0)  # protocol timers are judged by clients in wall time
     if args.clock == "lockstep":
-        from airship_common.bus import stamp_of
         from airship_common.lockstep import LockstepClock, LockstepTimeout
         from airship_sitl.swarm_io import OtherAirships, truth_payload
 
@@ -209,7 +208,7 @@ def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus
             # The world of the previous tick came with this one; converted only when the
             # obstacle sensor looks (2 Hz).
             others.offer(ticks.tick_payload)
-            f.set_other_airships(others.snapshot(before_ms=stamp_of(ticks.now())))
+            f.set_other_airships(others.snapshot())
     else:
         sim_clock = WallClock(args.speedup)
         pacer = RealTimePacer(sim_clock, airship.dt_s, args.speedup)

@@ -33,38 +33,37 @@ class OtherAirships:
     def __init__(self, own_id: int, frame: LocalFrame) -> None:
         self.own_id = own_id
         self.frame = frame
-        self._worlds: list[tuple[int, dict[int, Geodetic]]] = []
+        self._payload: bytes | None = None
+        self._world: tuple[int, dict[int, Geodetic]] | None = None
         self._ned: dict[int, tuple[int, tuple[float, float, float]]] = {}
         self.malformed = 0
 
     def offer(self, payload: bytes) -> None:
-        """A tick's world payload (empty: none came with the tick)."""
-        if not payload:
+        """The world payload that came with the current tick (empty: none did; the same object
+        again, as while the clock is held: nothing new)."""
+        if not payload or payload is self._payload:
             return
+        self._payload = payload
         try:
             stamp, positions = unpack_world(payload)
         except ValueError as exc:
             self.malformed += 1
             log.warning("ignoring the tick's world: %s", exc)
             return
-        if self._worlds and self._worlds[-1][0] == stamp:
-            return
         positions.pop(self.own_id, None)
-        self._worlds.append((stamp, positions))
-        del self._worlds[:-4]
+        self._world = (stamp, positions)
 
     def positions_ned(self) -> dict[int, tuple[float, float, float]]:
-        """Newest local-NED position (m) of every other airship."""
+        """Local-NED position (m) of every other airship in the newest world."""
         return self.snapshot()()
 
-    def snapshot(self, before_ms: int | None = None) -> Callable[[], dict[int, tuple[float, float, float]]]:
-        """The newest world (stamped before ``before_ms``) as of now; the returned callable
-        converts it to local NED (m) when called, so a caller that needs it only sometimes pays
-        only then."""
-        ok = [w for w in self._worlds if before_ms is None or w[0] < before_ms]
-        if not ok:
+    def snapshot(self) -> Callable[[], dict[int, tuple[float, float, float]]]:
+        """The newest world (in lockstep the one of the tick before, which came with this tick);
+        the returned callable converts it to local NED (m) when called, so a caller that needs
+        it only sometimes pays only then."""
+        if self._world is None:
             return dict
-        stamp, positions = ok[-1]
+        stamp, positions = self._world
         return lambda: self._to_ned(stamp, positions)
 
     def _to_ned(self, stamp: int, positions: dict[int, Geodetic]) -> dict[int, tuple[float, float, float]]:

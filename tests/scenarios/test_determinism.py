@@ -6,11 +6,11 @@ the formation set while the ground station steps the clock (the modules only sto
 and modes with the clock held at one sim time, so wall time cannot shift the start of the flight.
 Each run's tracks come from its GCS-link .tlogs.
 
-The SITL's obstacle sensor, which sees the other airships, takes in lockstep each airship's
-newest position sample stamped before the current tick (swarm_io.OtherAirships.snapshot
-before_ms): reading whatever had arrived made the sensor see another airship one tick older or
-newer depending on timing (OBSTACLE_DISTANCE differed between runs from t = 6 s, the tracks of
-this card by 1.1 cm in 1 run of 6, of Fig. 7 from t = 10 s).
+The SITL's obstacle sensor, which sees the other airships, takes the world of the tick before,
+which comes with its tick (airship_swarm.world, swarm_io.OtherAirships). When it read whatever
+position samples had arrived, it saw another airship one tick older or newer depending on timing
+(OBSTACLE_DISTANCE differed between runs from t = 6 s, the tracks of this card by 1.1 cm in 1 run
+of 6, of Fig. 7 from t = 10 s).
 """
 
 from __future__ import annotations

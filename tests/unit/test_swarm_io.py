@@ -52,26 +52,26 @@ def test_relay_hands_each_sitl_tick_the_world_of_the_tick_before() -> None:
     assert relay.malformed == 1 and set(relay.world(7)) == {1}
 
 
-def test_other_airships_excludes_itself_and_respects_the_tick_stamp() -> None:
+def test_other_airships_sees_the_newest_world_without_itself() -> None:
     frame = LocalFrame(ORIGIN)
     others = OtherAirships(1, frame)
-    assert others.snapshot(before_ms=stamp_of(0.1))() == {}
+    assert others.snapshot()() == {}
+
     def geo(n: float, e: float, d: float) -> tuple[float, float, float]:
         g = frame.to_geodetic(n, e, d)
         return g.lat_deg, g.lon_deg, g.alt_m
 
-    w1 = {1: geo(0.0, 0.0, -10.0), 2: geo(100.0, 50.0, -20.0)}
-    w2 = {1: geo(1.0, 0.0, -10.0), 2: geo(-30.0, 0.0, -20.0)}
-    others.offer(pack_world(stamp_of(0.1), w1))
-    others.offer(pack_world(stamp_of(0.2), w2))
-    others.offer(pack_world(stamp_of(0.2), w2))               # a repeated tick: no new world
-    assert len(others._worlds) == 2
-    at = others.snapshot(before_ms=stamp_of(0.2))()
+    w1 = pack_world(stamp_of(0.1), {1: geo(0.0, 0.0, -10.0), 2: geo(100.0, 50.0, -20.0)})
+    others.offer(w1)
+    at = others.snapshot()()
     assert set(at) == {2}, "its own position is not an other airship"
     assert at[2] == pytest.approx((100.0, 50.0, -20.0), abs=1e-6)
-    assert others.snapshot(before_ms=stamp_of(0.3))()[2] == pytest.approx((-30.0, 0.0, -20.0), abs=1e-6)
-    assert others.snapshot(before_ms=stamp_of(0.1))() == {}
+    held = others.snapshot()
+    others.offer(pack_world(stamp_of(0.2), {1: geo(1.0, 0.0, -10.0), 2: geo(-30.0, 0.0, -20.0)}))
+    assert others.snapshot()()[2] == pytest.approx((-30.0, 0.0, -20.0), abs=1e-6)
+    assert held()[2] == pytest.approx((100.0, 50.0, -20.0), abs=1e-6), "a snapshot keeps its world"
     others.offer(b"\x01\x02")
     assert others.malformed == 1 and set(others.positions_ned()) == {2}
+    others.offer(b"\x01\x02")                                # the same payload again: not re-read
     others.offer(b"")                                         # a tick without a world
     assert others.malformed == 1
