@@ -586,7 +586,7 @@ class LockstepMaster:
                             lag, t_k, self.speedup,
                         )
         with self._cond:
-            present = {self._phase_of.get(m, self.phases[0]) for m in self._members}
+            present = {self._phase_of[m] for m in self._members}
             self._tick_phases = [p for p in self.phases if p in present] or [self.phases[0]]
             self._pending_k = k
             self._next_k = k + 1
@@ -601,7 +601,7 @@ class LockstepMaster:
         assert k is not None
         phase = self._tick_phases[i]
         self._phase_i = i
-        self._required = {m for m in self._members if self._phase_of.get(m, self.phases[0]) == phase}
+        self._required = {m for m in self._members if self._phase_of[m] == phase}
         self._acked = set()
         self._draining = self.two_phase
         self._tick_pub = self._tick_pubs[phase]

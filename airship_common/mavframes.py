@@ -55,7 +55,8 @@ def split_frames(buf: bytes) -> Iterator[tuple[int, bytes]]:
 def decode_frames(mav, buf: bytes) -> tuple[list, int]:
     """([message, ...], frames dropped) of the whole frames in ``buf``, decoded by the pymavlink
     ``MAVLink`` object ``mav`` (its dialect, CRC and signing checks). A frame it refuses (bad CRC
-    or signature, unknown message id) is dropped and counted, as a robust parser would."""
+    or signature) is dropped and counted; a message id outside the dialect comes back as
+    pymavlink's MAVLink_unknown, as from its parser."""
     out, dropped = [], 0
     decode = mav.decode
     for _msgid, frame in split_frames(buf):

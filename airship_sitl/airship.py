@@ -17,7 +17,8 @@ import numpy as np
 
 from airship_sitl.control import lowlevel as ll
 from airship_sitl.control.lowlevel import LowLevelController, Measured
-from airship_sitl.control.references import Idle, Reference
+from airship_sitl.control.references import (HeadingSpeedAltitude, Idle, PositionTarget, Reference,
+                                             VelocityTarget)
 from airship_sitl.environment.paper_mode import NoDisturbance
 from airship_sitl.environment.protocols import BodyDisturbance, WindField
 from airship_sitl.environment.shear import CalmAir
@@ -82,9 +83,6 @@ class Airship:
         reference type, and the windy path's kernels run on copies of its arrays. Call before a
         process says it is ready, so JIT compilation never stalls a link loop (a stall over
         0.5 s times MAVSDK out)."""
-        from airship_sitl.control.references import (HeadingSpeedAltitude, PositionTarget,
-                                                     VelocityTarget)
-
         scratch = cls(model, p0_ned_m=(0.0, 0.0, -10.0), dt_s=dt_s)
         for ref in (Idle(), PositionTarget((20.0, 0.0, -10.0), None, None),
                     VelocityTarget((1.0, 0.0, 0.1), 0.0, 0.0),

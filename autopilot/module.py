@@ -114,8 +114,7 @@ class FormationModule:
         self._peers: dict[int, _Peer] = {}
         self._samples: dict[int, list[tuple[int, bytes]]] = {}
         self._gone: set[int] = set()
-        self._parser = mav.MAVLink(None)
-        self._parser.robust_parsing = True
+        self._parser = mav.MAVLink(None)   # decodes the leaders' frames (mavframes)
         self._contacts = ContactTracker()
         self._sectors_seen: Optional[list] = None
         self._closing: dict[int, Optional[float]] = {}

@@ -149,7 +149,7 @@ class VehicleLink:
         self.conn.mav.robust_parsing = True
         self._datagrams = isinstance(self.conn, mavutil.mavudp)
         self.rx_dropped = 0
-        """Frames refused on a datagram link (bad CRC or signature, unknown message id)."""
+        """Frames refused on a datagram link (bad CRC or signature)."""
         self.own = KinematicsDecoder()
         self.airspeed_mps: Optional[float] = None
         self.origin: Optional[Origin] = None

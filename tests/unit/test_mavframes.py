@@ -42,3 +42,12 @@ def test_mavlink1_frames_are_found_too() -> None:
     hb = bytes(mav.MAVLink_heartbeat_message(2, 0, 0, 0, 4, 3).pack(m, force_mavlink1=True))
     assert hb[0] == 0xFE
     assert [f for _i, f in split_frames(hb + hb)] == [hb, hb]
+
+
+def test_a_message_outside_the_dialect_comes_back_unknown_not_dropped() -> None:
+    from pymavlink.dialects.v20 import ardupilotmega as apm
+
+    ahrs2 = bytes(apm.MAVLink_ahrs2_message(0.0, 0.0, 0.0, 0.0, 0, 0).pack(apm.MAVLink(None, 1, 1)))
+    msgs, dropped = decode_frames(mav.MAVLink(None), ahrs2 + _frames()[2])
+    assert dropped == 0
+    assert isinstance(msgs[0], mav.MAVLink_unknown) and msgs[1].get_type() == "HEARTBEAT"
