@@ -1,16 +1,24 @@
 """The onboard formation module of one airship: attractor dynamics between two MAVLink ends.
 
 Each tick k (sim time t_k from the injected clock):
-1. read the vehicle link and the swarm transport (everything that arrived before the tick);
+1. read the swarm transport (everything that arrived before the tick); a follower in lockstep
+   then waits for its leader's sample of tick k (step 4) before it reads the vehicle link;
 2. take a new formation set (validate, acknowledge) or formation switch;
-3. (work phase) publish the airship's own position sample of tick k to the swarm, always one per
-   tick, stamped t_k, empty when the vehicle sent nothing new;
+3. publish the airship's own position sample of tick k to the swarm, always one per tick,
+   stamped t_k, empty when the vehicle sent nothing new: in lockstep as soon as the vehicle's
+   datagrams are read, before they are decoded (VehicleLink.receive);
 4. follower, `leader_sync="tick"` (the default): wait for the leader's sample of tick k, which
    the leader published at the start of its own work phase of tick k (step 3), and act on it at
    once: the leader's state reaches the follower's setpoint in the same tick, not one tick later.
-   Every module publishes before it waits, so chains and trees do not serialize and nothing can
-   deadlock. The wait happens only while the leader is in step (its sample of tick k-1 came),
-   ends early when the leader's presence goes, and is bounded by `leader_wait_s` of wall time
+   The wait comes first in the tick (step 1), so a phase runs down the formation tree: a
+   follower is runnable from its leader's sample on, and does its whole tick then, not queued
+   behind the work of every other module. These waits follow the leader relation of the tick,
+   a tree (formation switches are stamped, every module takes one at the same tick), and each
+   module publishes before it waits again, so nothing can deadlock; in a tick in which a module
+   takes a new formation set (modules may take it at different ticks, and old and new relation
+   together could form a cycle) it waits only after publishing. The wait happens only while
+   the leader is in step (its sample of tick k-1 came), ends early when the leader's presence
+   goes, and is bounded by `leader_wait_s` of wall time
    (then the newest sample is used and `leader_wait_timeouts` counts it). `leader_sync="previous"`:
    no wait, the leader's sample of tick k-1 (the behaviour before; the only sensible one when the
    modules' clocks are not one lockstep clock);
@@ -121,6 +129,8 @@ class FormationModule:
         self._holding_at: Optional[Kinematics] = None
         self._rest_at: Optional[Kinematics] = None
         self._t_prev: Optional[float] = None
+        self._awaited_t: Optional[float] = None   # the tick whose leader sample read_inputs waited for
+        self._published_t: Optional[float] = None  # the tick whose own sample went out
         self._pending_reached: list[int] = []
         self._texts: list[tuple[int, str]] = []
         self._last_status_t = -math.inf
@@ -196,9 +206,10 @@ class FormationModule:
                 peer.decoder.feed(msg)
 
     def read_inputs(self, t_s: Optional[float] = None) -> None:
-        """Phase 1 of a tick: drain the vehicle link and the swarm queues. ``t_s`` (lockstep:
-        the tick's sim time): what peers stamped at or after it waits for the next tick."""
-        self.vehicle.poll()
+        """Phase 1 of a tick: drain the swarm queues and the vehicle link. ``t_s`` (lockstep:
+        the tick's sim time): what peers stamped at or after it waits for the next tick, and a
+        follower starts its tick's work (the vehicle link on) only once its leader's sample of
+        the tick came (module docstring, step 4)."""
         samples, sets, actives, presence = self.transport.take(None if t_s is None else stamp_of(t_s))
         for payload in sets:
             self._offer_set(payload)
@@ -211,25 +222,55 @@ class FormationModule:
                 self._gone.add(sysid)
         for sysid, got in samples.items():
             self._samples.setdefault(sysid, []).extend(got)
+        if t_s is not None and not sets:
+            # Waiting here, before any work of the tick, orders a phase by the formation tree:
+            # a follower becomes runnable when its leader's sample is out, so on a few cores the
+            # modules run one after the other down a chain instead of all at once, and the
+            # leader's sample reaches the follower's setpoint without queueing behind the
+            # other modules' work. What is read (stamps, the vehicle's tick) does not change.
+            self._await_leader(t_s)
+        if t_s is not None:
+            # Followers of this airship may be waiting: its position goes on before anything
+            # of the vehicle's is decoded (step 3).
+            self.vehicle.receive()
+            self._publish_own(t_s)
+        self.vehicle.poll()
 
-    def _take_leader_sample(self, t_s: float) -> None:
-        """Work phase, follower: the leader's sample of this tick (module docstring, step 4)."""
+    def _await_leader(self, t_s: float) -> None:
+        """Follower in lockstep: wait (at most ``leader_wait_s`` of wall time) for the leader's
+        sample of this tick (module docstring, step 4)."""
         lid = self.status.leader_id
         if lid is None or self.cfg.leader_sync != "tick" or self._t_prev is None or lid in self._gone:
             return
         # In step: its sample of the previous tick came (by the lockstep ordering it is always
         # here by now if it was sent), so this tick's is on its way. A leader that just (re)joined
         # or was just switched to is not waited for until then.
-        if self._peer(lid).stamp < stamp_of(self._t_prev):
+        queued = self._samples.get(lid)
+        newest = max(self._peer(lid).stamp, queued[-1][0] if queued else STAMPLESS)
+        if newest < stamp_of(self._t_prev):
             return
-        stamp = stamp_of(t_s)
-        got = self.transport.wait_sample(lid, stamp, self.cfg.leader_wait_s)
+        self._awaited_t = t_s
+        got = self.transport.wait_sample(lid, stamp_of(t_s), self.cfg.leader_wait_s)
         if got == "timeout":
             self.status.leader_wait_timeouts += 1
             log.warning("airship %d: no sample of leader %d for t=%.1f s within %.2f s (wall); "
                         "using the newest (%d timeouts)", self.id, lid, t_s, self.cfg.leader_wait_s,
                         self.status.leader_wait_timeouts)
-        self._feed(lid, self.transport.take_samples(lid, stamp), t_s)
+
+    def _take_leader_sample(self, t_s: float) -> None:
+        """Work phase, follower: feed the leader's sample of this tick (waited for in
+        read_inputs) and what came before it."""
+        if self._awaited_t != t_s:
+            self._await_leader(t_s)   # read_inputs did not wait (a new formation set came)
+        lid = self.status.leader_id
+        if lid is None or self._awaited_t != t_s:
+            return
+        self._feed(lid, self.transport.take_samples(lid, stamp_of(t_s)), t_s)
+
+    def _publish_own(self, t_s: float) -> None:
+        """This airship's position sample of the tick at t_s (step 3), once per tick."""
+        self._published_t = t_s
+        self.transport.publish_own(self.vehicle.take_position_frames(), stamp_of(t_s))
 
     def _say(self, severity: int, text: str) -> None:
         """STATUSTEXT to the vehicle, sent in the work phase of the tick (nothing is sent while
@@ -245,8 +286,8 @@ class FormationModule:
     def tick(self, t_s: float) -> None:
         """Phase 2 of a tick: publish, decide, send (call after read_inputs)."""
         v = self.vehicle
-        # First thing in the work phase: followers of this airship may be waiting for it.
-        self.transport.publish_own(v.take_position_frames(), stamp_of(t_s))
+        if self._published_t != t_s:
+            self._publish_own(t_s)
         is_lead = self.controller is not None and self.controller.row.is_lead
         v.service(want_mission=is_lead)
         for severity, text in self._texts:

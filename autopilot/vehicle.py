@@ -19,10 +19,13 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 from airship_common.geodesy import NedFrame
-from airship_common.mavframes import decode_frames
+from airship_common.mavframes import V2_MAGIC, decode_frames, split_frames
 from airship_common.mavlink_ids import FORMATION_MODULE_COMPONENT_ID, FC_COMPONENT_ID
 
 POSITION_MESSAGES = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")
+_POSITION_IDS = {mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: "GLOBAL_POSITION_INT",
+                 mav.MAVLINK_MSG_ID_ATTITUDE: "ATTITUDE",
+                 mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: "LOCAL_POSITION_NED"}
 
 # What the module asks of its companion link (MAV_CMD_SET_MESSAGE_INTERVAL, us; -1 = off): the
 # position and attitude at the formation rate, mission progress and the obstacle sensor; the
@@ -161,6 +164,7 @@ class VehicleLink:
         self.reached: list[int] = []
         self.obstacles: list[SensedObstacle] = []
         self.latest_frames: dict[str, bytes] = {}
+        self._rx: list[bytes] = []   # datagrams received, not yet decoded
         self._last_hb_sent = -math.inf
         self._next_item_due = False
         self._asked_origin_at = -math.inf
@@ -169,20 +173,38 @@ class VehicleLink:
 
     # -- receiving -------------------------------------------------------------------------
 
+    def receive(self) -> None:
+        """Drain a datagram link's socket without decoding, keeping the newest position frame of
+        each type from the vehicle for `take_position_frames`, found by its header: the module
+        can pass its position on before it decodes anything. The frames go on as received (as a
+        MAVLink router forwards them); CRC and signature are checked where they are decoded
+        (`poll` here, the followers' decode_frames). Stream links are read by `poll` only."""
+        if not self._datagrams:
+            return
+        while True:
+            data = self.conn.recv()
+            if not data:
+                return
+            self._rx.append(data)
+            for msgid, frame in split_frames(data):
+                name = _POSITION_IDS.get(msgid)
+                if name is not None and frame[5 if frame[0] == V2_MAGIC else 3] == self.sysid:
+                    self.latest_frames[name] = frame
+
     def poll(self) -> int:
         """Read every queued message without blocking; returns how many were handled."""
         n = 0
         if self._datagrams:   # whole frames per datagram: decoded frame by frame (mavframes)
-            while True:
-                data = self.conn.recv()
-                if not data:
-                    return n
+            self.receive()
+            rx, self._rx = self._rx, []
+            for data in rx:
                 msgs, dropped = decode_frames(self.conn.mav, data)
                 self.rx_dropped += dropped
                 for msg in msgs:
                     if msg.get_srcSystem() == self.sysid:
                         n += 1
                         self._handle(msg)
+            return n
         while True:
             msg = self.conn.recv_match(blocking=False)
             if msg is None:
@@ -196,7 +218,8 @@ class VehicleLink:
         t = msg.get_type()
         if t in POSITION_MESSAGES:
             self.own.feed(msg)
-            self.latest_frames[t] = bytes(msg.get_msgbuf())
+            if not self._datagrams:   # (datagram links: taken by their headers in `receive`)
+                self.latest_frames[t] = bytes(msg.get_msgbuf())
         elif t == "VFR_HUD":
             self.airspeed_mps = float(msg.airspeed)
         elif t == "HEARTBEAT" and msg.get_srcComponent() == FC_COMPONENT_ID:

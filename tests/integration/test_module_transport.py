@@ -171,3 +171,101 @@ def test_take_before_a_tick_holds_back_what_peers_sent_in_it(pair) -> None:
     samples, _sets, actives, _presence = fol.take(before=stamp_of(0.3))
     assert [f for _s, f in samples[LEADER]] == [b"k2"]
     assert actives == [(2, 2)]
+
+
+def test_a_follower_starts_its_tick_when_its_leaders_sample_of_the_tick_came(pair) -> None:
+    """Flight card (autopilot/module.py, step 1): follower module 2 on a real UDP vehicle link and
+    the pair's Zenoh sessions, its leader 1 in step. Stimulus: tick 0.2 s, the vehicle's
+    GLOBAL_POSITION_INT already in the module's socket. Until the leader's sample of the tick is
+    out the module has neither read its vehicle nor published; within 2 s of the leader's sample
+    the follower's own sample of the tick is out, carrying the vehicle's frame as sent."""
+    import socket
+
+    from pymavlink.dialects.v20 import common as mav
+
+    from autopilot.formation_set import FormationSet
+    from autopilot.module import FormationModule
+    from autopilot.presets import column
+    from autopilot.vehicle import VehicleLink
+
+    lead, fol = pair
+    lead.watch([FOLLOWER])
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline:   # the leader side's subscription reached the router
+        fol.publish_own(b"", -10)
+        if lead.wait_sample(FOLLOWER, -10, 0.1) == "got":
+            break
+    lead.take()
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    vehicle = VehicleLink(f"udpin:127.0.0.1:{port}", FOLLOWER)
+    module = FormationModule(ModuleConfig(airship_id=FOLLOWER), vehicle, fol)
+    fol.bus.put_formation_set(FormationSet.build("card", [("column", column(2, 30.0, 50.0))]).to_json())
+    lead.publish_own(b"", stamp_of(0.1))
+    deadline = time.monotonic() + 5.0
+    while module.status.leader_id != LEADER and time.monotonic() < deadline:
+        module.read_inputs(0.1)
+        time.sleep(0.01)
+    assert module.status.leader_id == LEADER
+    module.tick(0.1)   # tick 0.1: the leader's sample of 0.1 was stamped in it, so it is held back
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    link = mav.MAVLink(None, srcSystem=FOLLOWER, srcComponent=1)
+    frame = bytes(mav.MAVLink_global_position_int_message(200, 473977418, 85455940, 550000, 50000,
+                                                          100, 0, 0, 9000).pack(link))
+    sender.sendto(frame, ("127.0.0.1", port))
+    try:
+        done = threading.Event()
+        worker = threading.Thread(target=lambda: (module.read_inputs(0.2), done.set()), daemon=True)
+        worker.start()
+        assert not done.wait(0.3), "the follower read its inputs without its leader's sample"
+        assert vehicle.own.gpi is None, "the vehicle was read before the leader's sample came"
+        assert lead.wait_sample(FOLLOWER, stamp_of(0.2), 0.05) == "timeout"
+        lead.publish_own(b"", stamp_of(0.2))
+        assert done.wait(2.0)
+        assert lead.wait_sample(FOLLOWER, stamp_of(0.2), 2.0) == "got"
+        got = [b for st, b in lead.take_samples(FOLLOWER, stamp_of(0.2)) if st == stamp_of(0.2)]
+        assert got == [frame]
+        assert vehicle.own.gpi is not None and vehicle.own.gpi.time_boot_ms == 200
+    finally:
+        sender.close()
+        vehicle.close()
+
+
+def test_the_vehicles_position_frames_go_on_as_received_newest_of_each_type() -> None:
+    """VehicleLink.receive on a real UDP socket: of two datagrams, the newest GLOBAL_POSITION_INT
+    and ATTITUDE of the vehicle (sysid 2) are taken by their headers, byte for byte; another
+    system's frame and non-position messages are not; nothing is decoded until poll()."""
+    import socket
+
+    from pymavlink.dialects.v20 import common as mav
+
+    from autopilot.vehicle import VehicleLink
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    vehicle = VehicleLink(f"udpin:127.0.0.1:{port}", FOLLOWER)
+    own, other = mav.MAVLink(None, srcSystem=FOLLOWER, srcComponent=1), mav.MAVLink(None, srcSystem=7, srcComponent=1)
+
+    def gpi(link, ms: int) -> bytes:
+        return bytes(mav.MAVLink_global_position_int_message(ms, 473977418, 85455940, 550000, 50000,
+                                                             0, 0, 0, 0).pack(link))
+
+    att = bytes(mav.MAVLink_attitude_message(100, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0).pack(own))
+    hb = bytes(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_AIRSHIP, mav.MAV_AUTOPILOT_PX4, 0, 0, 0, 3).pack(own))
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sender.sendto(gpi(own, 100) + att + hb, ("127.0.0.1", port))
+        sender.sendto(gpi(own, 200) + gpi(other, 300), ("127.0.0.1", port))
+        vehicle.receive()   # (loopback: a datagram is in the socket once sendto returned)
+        assert vehicle.own.gpi is None and vehicle.heartbeat is None
+        assert vehicle.take_position_frames() == gpi(own, 200) + att
+        assert vehicle.poll() == 4
+        assert vehicle.own.gpi.time_boot_ms == 200 and vehicle.heartbeat is not None
+        assert vehicle.take_position_frames() == b""
+    finally:
+        sender.close()
+        vehicle.close()
