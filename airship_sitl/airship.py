@@ -105,21 +105,22 @@ class Airship:
         """Calm air and no body disturbance: `step_n` can take several steps in one call."""
         return self._calm and self._no_disturbance
 
-    def step_n(self, reference: Reference, n: int) -> tuple[VehicleState, list[float]]:
+    def step_n(self, reference: Reference, n: int
+               ) -> tuple[VehicleState, list[float], list[tuple[float, float, float]]]:
         """`n` calls of `step(reference)` in one compiled call (calm air, no disturbance only:
-        `batchable`); the same trajectory. Returns the state after the last step and
-        |T_port| + |T_stbd| + |T_stern| (N) after each step (what a per-step caller would have
-        read off each state's actuators)."""
+        `batchable`); the same trajectory. Returns the state after the last step,
+        |T_port| + |T_stbd| + |T_stern| (N) and p_ned (m) after each step (what a per-step
+        caller would have read off each state)."""
         if not self.batchable:
             raise RuntimeError("step_n needs calm air and no body disturbance")
         ll.encode_reference(reference, self._ref)
-        self.x, o, self._saturated, thrust = ll.closed_loop_steps_calm(
+        self.x, o, self._saturated, thrust, p_ned = ll.closed_loop_steps_calm(
             n, self.x, self._ref, self._loop, self._gains, self._obs, _ZERO6, self.dt_s,
             self._u_cmd, *self._args)
         for _ in range(n):
             self.t_s += self.dt_s
         self._publish(o)
-        return self._state, thrust.tolist()
+        return self._state, thrust.tolist(), [tuple(p) for p in p_ned.tolist()]
 
     @classmethod
     def from_model_file(cls, path: str | Path, **kwargs) -> "Airship":

@@ -569,11 +569,14 @@ def closed_loop_steps_calm(n: int, x: np.ndarray, ref: np.ndarray, S: np.ndarray
                            DL: np.ndarray, strip_x: np.ndarray, strip_Ddx: np.ndarray):
     """`n` steps of `closed_loop_step_calm` under one reference, in one call: returns (x after
     n dt, its observation vector, saturated in the last step, |T_port| + |T_stbd| + |T_stern|
-    (N) after each step). The same arithmetic as n single calls, so the same trajectory."""
+    (N) after each step, p_ned (m, n x 3) after each step). The same arithmetic as n single
+    calls, so the same trajectory."""
     thrust = np.empty(n)
+    p_ned = np.empty((n, 3))
     sat = False
     for i in range(n):
         x, o, sat = closed_loop_step_calm(x, ref, S, G, o, tau_dist, dt, u_cmd, P, MRB, MA, Minv,
                                           DL, strip_x, strip_Ddx)
         thrust[i] = abs(x[_dyn.IX_ACT]) + abs(x[_dyn.IX_ACT + 1]) + abs(x[_dyn.IX_ACT + 3])
-    return x, o, sat, thrust
+        p_ned[i, 0], p_ned[i, 1], p_ned[i, 2] = x[_dyn.IX_P], x[_dyn.IX_P + 1], x[_dyn.IX_P + 2]
+    return x, o, sat, thrust, p_ned

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import struct
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
@@ -97,6 +98,11 @@ class FcConfig:
     def __post_init__(self) -> None:
         if not 1 <= self.sysid <= 254:
             raise ValueError(f"sysid {self.sysid} outside 1..254")
+
+
+def _not_flown(*_args: Any) -> None:
+    """SequencerContext.goto while the companion steers: the sequencer's reference is unused."""
+    return None
 
 
 class FlightController:
@@ -341,22 +347,39 @@ class FlightController:
             self._moor(new)
 
     def _batchable(self) -> bool:
-        """The steps up to the next tick can be taken in one compiled call: OFFBOARD on a
-        setpoint (the reference is the setpoint's, the same at every step: setpoints arrive and
-        failsafes are judged between calls) in calm air without body disturbance."""
-        return (self.armed and self.mode is FlightMode.OFFBOARD and self._sp_ref is not None
-                and self.airship.batchable)
+        """The steps up to the next tick can be taken in one compiled call, in calm air without
+        body disturbance, where the reference is the setpoint's at every step (setpoints arrive
+        and failsafes are judged between calls): OFFBOARD on a setpoint, or MISSION steered by
+        the companion's setpoints (`_companion_steers`, judged at the call: in lockstep the
+        clock stands still inside a tick) with no landing item, whose per-step judgement reads
+        the live state; the sequencer then judges each step's position after the call."""
+        if not (self.armed and self.airship.batchable):
+            return False
+        if self.mode is FlightMode.OFFBOARD:
+            return self._sp_ref is not None
+        return (self.mode is FlightMode.MISSION and self._companion_steers()
+                and not any(it.command == mav.MAV_CMD_NAV_LAND for it in self.sequencer.items))
 
     def _step_batch(self, ends: list[float]) -> None:
-        """One `_step` per end time in `ends` (s), in OFFBOARD (see `_batchable`): one compiled
-        call for the physics, the battery integrated step by step from each step's thrust."""
+        """One `_step` per end time in `ends` (s) (see `_batchable`): one compiled call for the
+        physics, then step by step the battery from each step's thrust and, in MISSION, the
+        sequencer on each step's starting position and time, as `_compute_reference` ran it
+        before that step (its reference is not flown: the companion steers)."""
         ref = self._sp_ref
         self._reference = ref
-        t_prev = self.airship.state.t_s
-        new, thrusts = self.airship.step_n(ref, len(ends))
-        for t_end, thrust in zip(ends, thrusts):
+        s = self.airship.state
+        t_prev, p_prev = s.t_s, self._p(s)
+        # One context for the call (nothing in it changes inside a tick); the sequencer's own
+        # guidance is not asked for: its reference would not be flown (pure, so nothing is lost).
+        ctx = (dataclasses.replace(self._seq_ctx(), goto=_not_flown)
+               if self.mode is FlightMode.MISSION else None)
+        new, thrusts, p_after = self.airship.step_n(ref, len(ends))
+        for t_end, thrust, p in zip(ends, thrusts, p_after):
+            if ctx is not None:
+                self.sequencer.update(p_prev, t_prev, ctx)
+                self._mission_events()
             self._battery_draw(thrust, t_end - t_prev)
-            t_prev = t_end
+            t_prev, p_prev = t_end, p
         self._after_step(new)
 
     def _moor(self, s: VehicleState) -> None:

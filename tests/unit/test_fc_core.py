@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import os
 import struct
+from collections.abc import Callable
 from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -272,17 +273,31 @@ def test_a_stream_rate_parameter_set_over_mavlink_changes_the_stream_at_once() -
     assert rebuilt == []
 
 
+def _batched_and_single(fly: Callable[[Vehicle], None], start_h: float, kinds: tuple[str, ...]):
+    """`fly(v)` twice, with the tick's steps in one call and one at a time: per run (final
+    state, battery mAh, the messages of `kinds` as (t, type, fields), `_step_batch` call sizes)."""
+    runs = []
+    for batched in (True, False):
+        v = Vehicle(start_h=start_h)
+        if not batched:
+            v.fc._batchable = lambda: False
+        calls: list[int] = []
+        real = v.fc._step_batch
+        v.fc._step_batch = lambda ends, real=real: (calls.append(len(ends)), real(ends))[1]
+        fly(v)
+        s = v.fc.state
+        runs.append((np.concatenate([s.p_ned_m, s.v_ned_mps, s.q_ned_body, s.omega_body_radps]).tolist(),
+                     v.fc._bat_mah,
+                     [(t, m.get_type(), m.to_dict()) for t, _ln, m in v.log if m.get_type() in kinds],
+                     calls))
+    return runs
+
+
 def test_offboard_steps_of_a_tick_in_one_call_fly_exactly_the_single_steps() -> None:
     """OFFBOARD in calm air takes a tick's physics steps in one compiled call (`_step_batch`):
     the state, the battery and the telemetry are those of one step at a time, bit for bit."""
-    runs = []
-    for batched in (True, False):
-        v = Vehicle(start_h=10.0)
-        if not batched:
-            v.fc._batchable = lambda: False
-        calls = []
-        real = v.fc._step_batch
-        v.fc._step_batch = lambda ends, real=real: (calls.append(len(ends)), real(ends))[1]
+
+    def fly(v: Vehicle) -> None:
         v.cmd(400, 1)
         for i in range(60):                                  # a turning, climbing setpoint at 10 Hz
             yaw = 0.02 * i
@@ -292,13 +307,41 @@ def test_offboard_steps_of_a_tick_in_one_call_fly_exactly_the_single_steps() -> 
             if i == 1:
                 assert v.cmd(176, 1, 6, 0).result == 0
             v.run(0.1)
-        s = v.fc.state
-        runs.append((np.concatenate([s.p_ned_m, s.v_ned_mps, s.q_ned_body, s.omega_body_radps]).tolist(),
-                     v.fc._bat_mah, [m.to_dict() for m in v.msgs("GLOBAL_POSITION_INT")], calls))
-    (x_b, bat_b, gpi_b, calls_b), (x_s, bat_s, gpi_s, calls_s) = runs
+
+    (x_b, bat_b, gpi_b, calls_b), (x_s, bat_s, gpi_s, calls_s) = _batched_and_single(
+        fly, 10.0, ("GLOBAL_POSITION_INT",))
     assert calls_b and set(calls_b) == {5} and calls_s == []  # batched 5 steps per tick, or never
     assert x_b == x_s and bat_b == bat_s and gpi_b == gpi_s
-    assert runs[0][0][3] > 1.0                              # it flew
+    assert x_b[3] > 1.0                                     # it flew
+
+
+def test_companion_steered_mission_steps_of_a_tick_in_one_call_fly_exactly_the_single_steps() -> None:
+    """MISSION steered by the companion (the lead of a formation) takes a tick's steps in one
+    compiled call too; the sequencer judges each step's position after it: the same items
+    reached at the same steps (MISSION_ITEM_REACHED, MISSION_CURRENT, formation switch text, in
+    order and tick), the same state, battery and telemetry as one step at a time."""
+    companion = mav.MAVLink(None, 3, 191)
+    mask = 0b0000_1101_1100_0011   # velocity + z + yaw + yaw rate
+
+    def fly(v: Vehicle) -> None:
+        _upload(v, [_wp(0, 15, 0, 8), _wp(1, 0, 0, 0, cmd=MAV_CMD_FORMATION_SWITCH, p1=2.0,
+                                          frame=mav.MAV_FRAME_MISSION),
+                    _wp(2, 30, 2, 8), _wp(3, 60, 0, 9)])
+        assert v.cmd(400, 1).result == 0
+        assert v.cmd(176, 129, 4, 4).result == 0
+        for i in range(300):
+            psi = 0.05 * math.sin(0.05 * i)
+            sp = mav.MAVLink_set_position_target_local_ned_message(
+                0, 3, 1, mav.MAV_FRAME_LOCAL_NED, mask, 0, 0, -8.0 - 0.003 * i,
+                3.0 * math.cos(psi), 3.0 * math.sin(psi), 0.0, 0, 0, 0, psi, 0.0)
+            v.fc.handle(v.parser.parse_char(sp.pack(companion)), "companion")
+            v.run(0.1)
+
+    (x_b, bat_b, seq_b, calls_b), (x_s, bat_s, seq_s, calls_s) = _batched_and_single(
+        fly, 8.0, ("MISSION_ITEM_REACHED", "MISSION_CURRENT", "STATUSTEXT", "GLOBAL_POSITION_INT"))
+    assert calls_b and set(calls_b) == {5} and calls_s == []
+    assert [f["seq"] for _t, kind, f in seq_b if kind == "MISSION_ITEM_REACHED"] == [0, 1, 2, 3]
+    assert x_b == x_s and bat_b == bat_s and seq_b == seq_s
 
 
 def test_offboard_needs_stream_and_loss_fails_safe() -> None:
