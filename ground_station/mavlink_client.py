@@ -8,12 +8,15 @@ ArduPilot Blimp numbers for an ArduPilot one (read from HEARTBEAT.autopilot).
 
 from __future__ import annotations
 
+import select
 import time
-from typing import TYPE_CHECKING, Callable, Iterable, Optional, Sequence
+from collections import deque
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Optional, Sequence
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
+from airship_common.mavframes import decode_frames
 from airship_common.mavlink_ids import FC_COMPONENT_ID, GCS_SYSTEM_ID
 
 if TYPE_CHECKING:
@@ -58,6 +61,10 @@ class VehicleClient:
         self.conn = mavutil.mavlink_connection(url, source_system=source_system, source_component=190,
                                                dialect="common")
         self.conn.mav.robust_parsing = True
+        self._datagrams = isinstance(self.conn, mavutil.mavudp)
+        self._rx: deque[Any] = deque()
+        self.rx_dropped = 0
+        """Frames refused on a datagram link (bad CRC or signature)."""
         self._hb_sent = 0.0
         self.latest: dict[str, object] = {}
         self.last_rx_wall: Optional[float] = None
@@ -83,6 +90,29 @@ class VehicleClient:
             self._hb_sent = now
             self.conn.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, mav.MAV_STATE_ACTIVE)
 
+    def _recv(self, timeout_s: float):
+        """The next message, None if none came within timeout_s (0: do not wait). A datagram link
+        holds whole frames: decoded frame by frame (airship_common.mavframes, the same checks),
+        not through pymavlink's byte-stream parser, which cost the launcher more than the
+        decoding in a swarm run (it follows the lead's whole telemetry stream)."""
+        if not self._datagrams:
+            return self.conn.recv_match(blocking=timeout_s > 0, timeout=timeout_s)
+        if not self._rx:
+            self._drain()
+            if not self._rx and timeout_s > 0:
+                select.select([self.conn.port], [], [], timeout_s)
+                self._drain()
+        return self._rx.popleft() if self._rx else None
+
+    def _drain(self) -> None:
+        while True:
+            data = self.conn.recv()
+            if not data:
+                return
+            msgs, dropped = decode_frames(self.conn.mav, data)
+            self.rx_dropped += dropped
+            self._rx.extend(msgs)
+
     def wait(self, mtype: str | Iterable[str], timeout_s: float, cond: Optional[Callable] = None,
              what: Optional[str] = None):
         """Next message of `mtype` from this vehicle satisfying `cond`; GcsError on timeout."""
@@ -93,7 +123,7 @@ class VehicleClient:
             left = deadline - time.monotonic()
             if left <= 0.0:
                 raise GcsError(f"airship {self.sysid}: no {what or '/'.join(sorted(types))} within {timeout_s:.0f} s")
-            msg = self.conn.recv_match(blocking=True, timeout=min(left, 0.2))
+            msg = self._recv(min(left, 0.2))
             if msg is None or not self._note(msg):
                 continue
             if (msg.get_type() in types or _ANY[0] in types) and (cond is None or cond(msg)):
@@ -117,7 +147,7 @@ class VehicleClient:
         self._beat()
         n = 0
         while n < max_messages:
-            msg = self.conn.recv_match(blocking=False)
+            msg = self._recv(0.0)
             if msg is None:
                 break
             n += 1
