@@ -273,8 +273,8 @@ class FormationModule:
         self.transport.publish_own(self.vehicle.take_position_frames(), stamp_of(t_s))
 
     def _say(self, severity: int, text: str) -> None:
-        """STATUSTEXT to the vehicle, sent in the work phase of the tick (nothing is sent while
-        inputs are read, docs/transport.md)."""
+        """STATUSTEXT to the vehicle, sent in the work phase of the tick (nothing goes to the
+        vehicle while inputs are read, docs/transport.md)."""
         self._texts.append((severity, text))
 
     def _noise(self) -> float:
@@ -284,7 +284,8 @@ class FormationModule:
         return float(self._rng.standard_normal())
 
     def tick(self, t_s: float) -> None:
-        """Phase 2 of a tick: publish, decide, send (call after read_inputs)."""
+        """Phase 2 of a tick: publish (unless read_inputs did), decide, send (call after
+        read_inputs)."""
         v = self.vehicle
         if self._published_t != t_s:
             self._publish_own(t_s)

@@ -28,9 +28,9 @@ the next mode change requested by a client.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import struct
-import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
