@@ -125,7 +125,7 @@ class FormationModule:
         self._parser = mav.MAVLink(None)   # decodes the leaders' frames (mavframes)
         self._contacts = ContactTracker()
         self._sectors_seen: Optional[list] = None
-        self._closing: dict[int, Optional[float]] = {}
+        self._seen: list[tuple] = []   # (sector, radius m, Obstacle) of the newest reading
         self._holding_at: Optional[Kinematics] = None
         self._rest_at: Optional[Kinematics] = None
         self._t_prev: Optional[float] = None
@@ -330,22 +330,25 @@ class FormationModule:
         already keep the distance to it (as a repeller as well it would push the follower 14-29 %
         off its column distance)."""
         sectors = self.vehicle.obstacles
-        if sectors is not self._sectors_seen:   # a new reading: track it once
+        if sectors is not self._sectors_seen:   # a new reading: track it and convert it once
             self._sectors_seen = sectors
-            self._closing = {id(o): c.closing_mps
-                             for c in self._contacts.update(t_s, own_k.p_ned_m, own_k.psi_rad, sectors)
-                             for o in c.sectors}
+            closing = {id(o): c.closing_mps
+                       for c in self._contacts.update(t_s, own_k.p_ned_m, own_k.psi_rad, sectors)
+                       for o in c.sectors}
+            self._seen = []
+            for o in sectors:
+                r = o.distance_m * math.tan(o.half_width_rad)
+                self._seen.append((o, r, Obstacle.seen(o.bearing_rad, o.distance_m + r, r, closing.get(id(o)))))
         leader_p = None if leader_k is None else leader_k.p_ned_m
+        if leader_p is None:
+            return [ob for _o, _r, ob in self._seen]
         out = []
-        for o in sectors:
-            r = o.distance_m * math.tan(o.half_width_rad)
-            if leader_p is not None:
-                ang = own_k.psi_rad + o.bearing_rad
-                n = own_k.p_ned_m[0] + o.distance_m * math.cos(ang)
-                e = own_k.p_ned_m[1] + o.distance_m * math.sin(ang)
-                if math.hypot(n - leader_p[0], e - leader_p[1]) < self.cfg.params.r_airship_m * 2.0 + r:
-                    continue
-            out.append(Obstacle.seen(o.bearing_rad, o.distance_m + r, r, self._closing.get(id(o))))
+        for o, r, ob in self._seen:
+            ang = own_k.psi_rad + o.bearing_rad
+            n = own_k.p_ned_m[0] + o.distance_m * math.cos(ang)
+            e = own_k.p_ned_m[1] + o.distance_m * math.sin(ang)
+            if not math.hypot(n - leader_p[0], e - leader_p[1]) < self.cfg.params.r_airship_m * 2.0 + r:
+                out.append(ob)
         return out
 
     def _lead_tick(self, t_s: float, dt: float, own: OwnState, obstacles: list[Obstacle]) -> None:
