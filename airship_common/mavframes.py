@@ -52,6 +52,17 @@ def split_frames(buf: bytes) -> Iterator[tuple[int, bytes]]:
         at += length
 
 
+def read_datagrams(conn) -> Iterator[bytes]:
+    """Each datagram queued on a pymavlink UDP connection (``mavutil.mavudp``), without
+    blocking, until none is left. Read through its ``recv`` so that a ``udpin`` end still learns
+    where its peers are (it replies there)."""
+    while True:
+        data = conn.recv()
+        if not data:
+            return
+        yield data
+
+
 def decode_frames(mav, buf: bytes) -> tuple[list, int]:
     """([message, ...], frames dropped) of the whole frames in ``buf``, decoded by the pymavlink
     ``MAVLink`` object ``mav`` (its dialect, CRC and signing checks). A frame it refuses (bad CRC

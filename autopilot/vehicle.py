@@ -19,13 +19,11 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 from airship_common.geodesy import NedFrame
-from airship_common.mavframes import V2_MAGIC, decode_frames, split_frames
+from airship_common.mavframes import V2_MAGIC, decode_frames, read_datagrams, split_frames
 from airship_common.mavlink_ids import FORMATION_MODULE_COMPONENT_ID, FC_COMPONENT_ID
 
 POSITION_MESSAGES = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")
-_POSITION_IDS = {mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: "GLOBAL_POSITION_INT",
-                 mav.MAVLINK_MSG_ID_ATTITUDE: "ATTITUDE",
-                 mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: "LOCAL_POSITION_NED"}
+_POSITION_IDS = {getattr(mav, f"MAVLINK_MSG_ID_{name}"): name for name in POSITION_MESSAGES}
 
 # What the module asks of its companion link (MAV_CMD_SET_MESSAGE_INTERVAL, us; -1 = off): the
 # position and attitude at the formation rate, mission progress and the obstacle sensor; the
@@ -181,10 +179,7 @@ class VehicleLink:
         (`poll` here, the followers' decode_frames). Stream links are read by `poll` only."""
         if not self._datagrams:
             return
-        while True:
-            data = self.conn.recv()
-            if not data:
-                return
+        for data in read_datagrams(self.conn):
             self._rx.append(data)
             for msgid, frame in split_frames(data):
                 name = _POSITION_IDS.get(msgid)

@@ -16,11 +16,11 @@ A module publishes its vehicle's state of tick k (the SITLs step first in each t
 transport.md "Phases"), so an L of airship s belongs to tick k = the time_boot_ms of the
 GLOBAL_POSITION_INT it carries / quantum. (Before the phases this was read off s's own next
 setpoint; Zenoh's transmit thread can put L on the wire after s's own setpoint datagram, and then
-that pairing was one tick off: ~1 % of the samples at ~100 ms, the whole p99.) A follower f of s waits for s's sample of tick k and acts on it with its
-setpoint of the same tick (autopilot/module.py, leader_sync "tick", the default in lockstep):
-latency = t(S_f, k) - t(L_s, k). With --leader-sync previous the modules run the old way
-(AIRSHIP_LEADER_SYNC=previous: they read at tick k+1 what was sent at tick k, docs/transport.md)
-and the pairing is k -> k+1.
+that pairing was one tick off: ~1 % of the samples at ~100 ms, the whole p99.) A follower f of s
+waits for s's sample of tick k and acts on it with its setpoint of the same tick
+(autopilot/module.py, leader_sync "tick", the default in lockstep): latency = t(S_f, k) -
+t(L_s, k). With --leader-sync previous the modules run the old way (AIRSHIP_LEADER_SYNC=previous:
+they read at tick k+1 what was sent at tick k, docs/transport.md) and the pairing is k -> k+1.
 Pairs (leader, follower) are every follower with its leader (a chain: i-1 -> i).
 
 Error: both time stamps are the kernel's, on one clock, taken in dev_queue_xmit on lo (a few us
@@ -53,7 +53,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from airship_common.mavframes import split_frames  # noqa: E402
+from airship_common.mavframes import V2_MAGIC, split_frames  # noqa: E402
 from swarm_bench_util import (
     DEFAULT_PORT_OFFSET,
     load,
@@ -139,7 +139,7 @@ def _capture(router_port: int, udp_lo: int, udp_hi: int, stop, ready, q) -> None
         if proto == 17:
             dport = struct.unpack_from(">H", data, ihl + 2)[0]
             for msgid, frame in split_frames(data[ihl + 8 :]):
-                if msgid == MSG_SET_POSITION_TARGET_LOCAL_NED and frame[0] == 0xFD:
+                if msgid == MSG_SET_POSITION_TARGET_LOCAL_NED and frame[0] == V2_MAGIC:
                     body = bytes(frame[10 : 10 + frame[1]]) + b"\0" * 4
                     setp_ev.append((t_ns, dport, struct.unpack_from("<I", body)[0]))
         elif proto == 6:

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Optional, Sequence
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
-from airship_common.mavframes import decode_frames
+from airship_common.mavframes import decode_frames, read_datagrams
 from airship_common.mavlink_ids import FC_COMPONENT_ID, GCS_SYSTEM_ID
 
 if TYPE_CHECKING:
@@ -105,10 +105,7 @@ class VehicleClient:
         return self._rx.popleft() if self._rx else None
 
     def _drain(self) -> None:
-        while True:
-            data = self.conn.recv()
-            if not data:
-                return
+        for data in read_datagrams(self.conn):
             msgs, dropped = decode_frames(self.conn.mav, data)
             self.rx_dropped += dropped
             self._rx.extend(msgs)
