@@ -358,7 +358,7 @@ class FlightController:
         if self.mode is FlightMode.OFFBOARD:
             return self._sp_ref is not None
         return (self.mode is FlightMode.MISSION and self._companion_steers()
-                and not any(it.command == mav.MAV_CMD_NAV_LAND for it in self.sequencer.items))
+                and not self.sequencer.lands)
 
     def _step_batch(self, ends: list[float]) -> None:
         """One `_step` per end time in `ends` (s) (see `_batchable`): one compiled call for the

@@ -406,6 +406,8 @@ class MissionSequencer:
 
     def __init__(self, first_seq: int = 0) -> None:
         self.items: list[MissionItem] = []
+        self.lands = False
+        """The mission has a NAV_LAND item (its judgement reads the live vehicle state)."""
         self.first_seq = first_seq
         self.current = first_seq
         self.state = mav.MISSION_STATE_NO_MISSION
@@ -418,6 +420,7 @@ class MissionSequencer:
     def load(self, items: list[MissionItem]) -> None:
         """A new mission: start over, not started."""
         self.items = list(items)
+        self.lands = any(it.command == mav.MAV_CMD_NAV_LAND for it in self.items)
         self.current = min(self.first_seq, max(len(items) - 1, 0))
         self.state = mav.MISSION_STATE_NOT_STARTED if self._flyable() else mav.MISSION_STATE_NO_MISSION
         self.speed_mps = None

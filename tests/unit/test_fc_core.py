@@ -344,6 +344,26 @@ def test_companion_steered_mission_steps_of_a_tick_in_one_call_fly_exactly_the_s
     assert x_b == x_s and bat_b == bat_s and seq_b == seq_s
 
 
+def test_companion_steered_mission_with_a_landing_item_steps_one_step_at_a_time() -> None:
+    """A landing item's judgement reads the live state (ground speed, landed), which one
+    compiled call per tick would not show it: such a mission is not batched, and flies it."""
+    companion = mav.MAVLink(None, 3, 191)
+    mask = 0b0000_1101_1100_0011
+    v = Vehicle(start_h=8.0)
+    calls: list[int] = []
+    real = v.fc._step_batch
+    v.fc._step_batch = lambda ends: (calls.append(len(ends)), real(ends))[1]
+    _upload(v, [_wp(0, 15, 0, 8), _wp(1, 30, 0, 0, cmd=mav.MAV_CMD_NAV_LAND)])
+    assert v.cmd(400, 1).result == 0 and v.cmd(176, 129, 4, 4).result == 0
+    for _ in range(100):
+        sp = mav.MAVLink_set_position_target_local_ned_message(
+            0, 3, 1, mav.MAV_FRAME_LOCAL_NED, mask, 0, 0, -8.0, 3.0, 0.0, 0.0, 0, 0, 0, 0.0, 0.0)
+        v.fc.handle(v.parser.parse_char(sp.pack(companion)), "companion")
+        v.run(0.1)
+    assert v.fc.mode is FlightMode.MISSION and v.fc._companion_steers()
+    assert [m.seq for m in v.msgs("MISSION_ITEM_REACHED")] == [0] and calls == []
+
+
 def test_offboard_needs_stream_and_loss_fails_safe() -> None:
     v = Vehicle(start_h=10.0)
     v.cmd(400, 1)
