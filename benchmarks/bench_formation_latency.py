@@ -176,13 +176,22 @@ def latencies(
     """Latency samples (ms) of every (leader, follower) pair: L(k) of the leader -> the
     follower's first setpoint of tick k + lag_ticks (see the module docstring; measure() passes 0
     for modules with leader sync "tick", 1 for "previous"). The tick of L is the time_boot_ms of
-    the GLOBAL_POSITION_INT it carries: a module publishes its vehicle's state of the tick."""
+    the GLOBAL_POSITION_INT it carries: a module publishes its vehicle's state of the tick.
+
+    Where the follower also published a sample of that tick (L_f), info splits each latency at
+    it: "own_after_leader" = L_f - L_s (the chain link: hop and wake-up) and
+    "setpoint_after_own" = S_f - L_f (the follower's own work after its publish), ms."""
     id_of_port = {p: i for i, p in port_of.items()}
     first_at: dict[tuple[int, int], int] = {}
     for t, port, tb in sorted(setp_ev):
         i = id_of_port.get(port)
         if i is not None:
             first_at.setdefault((i, tb // quantum_ms), t)
+    own_first: dict[tuple[int, int], int] = {}
+    for t, sysid, tb in sorted(leader_ev):
+        own_first.setdefault((sysid, tb // quantum_ms), t)
+    own_after_leader: list[float] = []
+    setpoint_after_own: list[float] = []
     followers: dict[int, list[int]] = {}
     for lead, fol in pairs:
         followers.setdefault(lead, []).append(fol)
@@ -197,7 +206,12 @@ def latencies(
                 continue
             out.append((t_f - t_l) / 1e6)
             per_pair[f"{sysid}->{fol}"] += 1
-    return out, {"unmatched": unmatched, "samples_per_pair": per_pair}
+            t_own = own_first.get((fol, tb // quantum_ms + lag_ticks))
+            if t_own is not None:
+                own_after_leader.append((t_own - t_l) / 1e6)
+                setpoint_after_own.append((t_f - t_own) / 1e6)
+    return out, {"unmatched": unmatched, "samples_per_pair": per_pair,
+                 "own_after_leader": own_after_leader, "setpoint_after_own": setpoint_after_own}
 
 
 def pct(xs: list[float], q: float) -> float:
@@ -301,6 +315,10 @@ def measure(
             "kernel_drops": res["kernel_drops"],
             "unmatched": info["unmatched"],
             "cpu_cores_used": round(res["cpu_s"] / (w1 - w0), 3),
+        },
+        "split_ms": {
+            key: {f"p{q}": round(pct(info[key], q), 3) for q in (50, 90, 99)}
+            for key in ("own_after_leader", "setpoint_after_own")
         },
         "samples_per_pair": info["samples_per_pair"],
         "lockstep_whole_run": lockstep_stats(swarm.master),

@@ -65,3 +65,8 @@ def test_latency_pairs_a_leader_sample_with_the_tick_of_the_state_it_carries() -
     samples, info = lat.latencies([(4 * ms, 1, 500)], setpoints, [(1, 2)], port_of, 100, lag_ticks=0)
     assert samples == [] and info["unmatched"] == 1
     assert lat.pct([1.0, 2.0, 3.0, 4.0, 100.0], 50) == 3.0
+    # The follower's own sample of tick 5 left at 2.8 ms: the split at it.
+    samples, info = lat.latencies(leader + [(int(2.8 * ms), 2, 500)], setpoints, [(1, 2)], port_of,
+                                  100, lag_ticks=0)
+    assert info["own_after_leader"] == [pytest.approx(0.3)]
+    assert info["setpoint_after_own"] == [pytest.approx(0.2)]
