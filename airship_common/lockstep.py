@@ -65,6 +65,7 @@ _FLAG_STOP = 1
 _FLAG_SEND = 2  # phase B of a two-phase tick: every participant drained, sending is safe
 _FLAG_TWO_PHASE = 4  # on phase A: this tick has a phase B
 _FLAG_ROLLCALL = 8  # not a tick: every participant answers JOIN for this run
+_FLAG_HOLD = 16  # not a tick: the clock is held after tick k (all acked); tick k+1 comes later
 # ack flags
 _FLAG_LEAVE = 1
 _FLAG_DRAINED = 2
@@ -456,6 +457,16 @@ class LockstepMaster:
             resent_messages=self._resent,
         )
 
+    def hold(self) -> None:
+        """Tell participants the clock is held after the last acknowledged tick (the caller
+        does not step it for a while: a ground-station step). A participant waiting with
+        ``held_timeout_s`` then stops waiting at once and serves its links until the next tick,
+        instead of after its usual timeout. Nothing is sent while a tick is outstanding."""
+        if self._closed or not self._started or self._pending_k is not None:
+            return
+        k = self._next_k - 1
+        self._put_all(_TICK.pack(self.run_id, k, max(k, 0) * self.quantum_s, _FLAG_HOLD))
+
     def stop(self) -> None:
         """Tell participants the run is over (their wait_tick raises ClockStopped)."""
         if self._closed:
@@ -640,6 +651,7 @@ class LockstepClock:
         self._master_lost_at: float | None = None
         self._stopped = False
         self._closed = False
+        self._held_after: tuple[int, int] | None = None
         self.ticks_seen = 0
         """Ticks returned by wait_tick."""
         self.tick_payload = b""
@@ -671,6 +683,11 @@ class LockstepClock:
             return
         if tick[3] & _FLAG_ROLLCALL:
             self._join(tick[0])
+            return
+        if tick[3] & _FLAG_HOLD:
+            with self._cond:
+                self._held_after = (tick[0], tick[1])
+                self._cond.notify_all()
             return
         with self._cond:
             self._pending.append((*tick, payload[_TICK.size:]))
@@ -713,18 +730,32 @@ class LockstepClock:
         """Index of the current tick (None before the first)."""
         return self._k
 
-    def wait_tick(self, timeout_s: float | None = None) -> float:
+    @property
+    def held(self) -> bool:
+        """The master said it holds the clock after this participant's current (acked) tick
+        and no newer tick has come yet (LockstepMaster.hold)."""
+        with self._cond:
+            return self._is_held()
+
+    def _is_held(self) -> bool:
+        return (self._acked and not self._pending and self._held_after is not None
+                and self._held_after == (self._run_id, -1 if self._k is None else self._k))
+
+    def wait_tick(self, timeout_s: float | None = None, held_timeout_s: float | None = None) -> float:
         """Block until the next tick; return its sim time (s).
 
         Raises LockstepError if the previous tick was not acked, LockstepTimeout after
-        ``timeout_s`` (None: wait forever), MasterLost if the master vanished, ClockStopped
-        when the master ended the run.
+        ``timeout_s`` (None: wait forever) or, while the master holds the clock (``held``),
+        after ``held_timeout_s`` (None: as without a hold), MasterLost if the master vanished,
+        ClockStopped when the master ended the run.
         """
         if not self._acked:
             raise LockstepError(f"{self.name}: ack() tick {self._k} before waiting for the next")
-        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        now = time.monotonic()
+        deadline = None if timeout_s is None else now + timeout_s
+        held_deadline = None if held_timeout_s is None else now + held_timeout_s
         while True:
-            run_id, k, t_k, flags, data = self._next_message(deadline, timeout_s, "tick")
+            run_id, k, t_k, flags, data = self._next_message(deadline, timeout_s, "tick", held_deadline)
             is_current = run_id == self._run_id and k == self._k
             if is_current:
                 self._send_ack(0)  # a copy of the tick we acked: our ack may have been lost
@@ -782,7 +813,8 @@ class LockstepClock:
         self._ack_pub.put(msg + self._ack_payload if flags == 0 else msg)
 
     def _next_message(
-        self, deadline: float | None, timeout_s: float | None, what: str
+        self, deadline: float | None, timeout_s: float | None, what: str,
+        held_deadline: float | None = None,
     ) -> tuple[int, int, float, int, bytes]:
         with self._cond:
             while not self._pending:
@@ -802,6 +834,10 @@ class LockstepClock:
                     )
                 if self._master_lost_at is not None:
                     left = min(left, LEAVE_GRACE_S - (now - self._master_lost_at) + 1e-3)
+                if held_deadline is not None and self._is_held():
+                    if now >= held_deadline:
+                        raise LockstepTimeout(f"{self.name}: the clock is held after tick {self._k}")
+                    left = min(left, held_deadline - now)
                 self._cond.wait(max(left, 0.0))
             msg = self._pending.popleft()
         if msg[3] & _FLAG_STOP:

@@ -209,6 +209,10 @@ class Swarm:
                 with self._clock_cv:
                     held = False
                     while self.master.sim_time() >= self._pause_at - 1e-9 and not self._stop_clock.is_set():
+                        if not held:
+                            # Participants serve their links at once instead of after their
+                            # tick timeout: a ground-station step is its own round trips.
+                            self.master.hold()
                         held = True
                         self._clock_cv.notify_all()
                         self._clock_cv.wait(timeout=0.2)

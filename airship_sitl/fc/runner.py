@@ -70,23 +70,35 @@ class TickPacer:
 
     With `timeout_s`, a wait that times out (the source raises `timeout_exc`) serves the sockets
     and returns the current sim time without acking, so heartbeats and replies keep flowing while
-    the swarm's master is paused. `ack_payload()`: bytes sent with each ack (the SITL's truth)."""
+    the swarm's master is paused. A source with a `held` flag (LockstepClock: the master said it
+    holds the clock) is not waited on while held: the sockets are served as requests come, up to
+    `held_io_s` at a time, so a ground station's exchange with a held swarm (mission upload, arm,
+    mode) takes its round trips, not a `timeout_s` per request. `ack_payload()`: bytes sent with
+    each ack (the SITL's truth)."""
 
     def __init__(self, ticks: Any, timeout_s: Optional[float] = None,
                  timeout_exc: type[BaseException] = TimeoutError,
-                 ack_payload: Optional[Callable[[], bytes]] = None) -> None:
+                 ack_payload: Optional[Callable[[], bytes]] = None,
+                 held_io_s: float = 0.01) -> None:
         self.ticks = ticks
         self.timeout_s = timeout_s
         self.timeout_exc = timeout_exc
         self.ack_payload = ack_payload
+        self.held_io_s = held_io_s
+        self._knows_holds = hasattr(ticks, "held")
         self._ticked = False
 
     def wait(self, io_wait: Callable[[float], None]) -> float:
         try:
-            t = self.ticks.wait_tick(self.timeout_s)
+            if self._knows_holds:
+                t = self.ticks.wait_tick(self.timeout_s, held_timeout_s=0.0)
+            else:
+                t = self.ticks.wait_tick(self.timeout_s)
         except self.timeout_exc:
             self._ticked = False
-            io_wait(0.0)
+            # Held: block on the sockets (a request is answered when it comes); the next tick is
+            # seen within held_io_s.
+            io_wait(self.held_io_s if self._knows_holds and self.ticks.held else 0.0)
             return self.ticks.now()
         self._ticked = True
         io_wait(0.0)

@@ -572,3 +572,37 @@ def test_ack_payloads_come_back_with_the_next_tick_of_the_phase(router):
             assert payload == f"sim-0@{k - 1}|sim-1@{k - 1}".encode()
     assert all(p == b"" for _, p in seen["ctl-0"])
     assert sorted(collected) == list(range(n_ticks)) and all(len(v) == 2 for v in collected.values())
+
+
+def test_a_hold_is_announced_and_ends_with_the_next_tick(router):
+    """master.hold() after tick k: the participant sees `held`, a wait with held_timeout_s stops
+    at once (one without it still waits for its own timeout), and the next tick ends the hold."""
+    with open_client(router) as sm, open_client(router) as sp, SwarmBus(sm, SWARM) as bm, \
+            SwarmBus(sp, SWARM) as bp, LockstepMaster(bm, 1, quantum_s=0.1) as master, \
+            LockstepClock(bp, "p") as clock:
+        got: list[float] = []
+
+        def participant() -> None:
+            got.append(clock.wait_tick(timeout_s=5.0))
+            clock.ack()
+
+        t = threading.Thread(target=participant)
+        t.start()
+        assert master.step() == 0.0
+        t.join(5.0)
+        assert got == [0.0] and not clock.held
+        master.hold()
+        deadline = time.monotonic() + 5.0
+        while not clock.held and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert clock.held
+        with pytest.raises(LockstepTimeout, match="held after tick 0"):
+            clock.wait_tick(timeout_s=30.0, held_timeout_s=0.0)
+        with pytest.raises(LockstepTimeout, match="no tick within 0.2 s"):
+            clock.wait_tick(timeout_s=0.2)      # without held_timeout_s a hold changes nothing
+        t = threading.Thread(target=participant)
+        t.start()
+        assert master.step() == pytest.approx(0.1)
+        t.join(5.0)
+        assert got == [0.0, pytest.approx(0.1)] and not clock.held
+        master.stop()
