@@ -63,6 +63,11 @@ def read_datagrams(conn) -> Iterator[bytes]:
         yield data
 
 
+def sender_of(frame: bytes) -> tuple[int, int]:
+    """(system id, component id) in the header of one whole frame."""
+    return (frame[5], frame[6]) if frame[0] == V2_MAGIC else (frame[3], frame[4])
+
+
 def decode_frames(mav, buf: bytes) -> tuple[list, int]:
     """([message, ...], frames dropped) of the whole frames in ``buf``, decoded by the pymavlink
     ``MAVLink`` object ``mav`` (its dialect, CRC and signing checks). A frame it refuses (bad CRC

@@ -11,12 +11,13 @@ from __future__ import annotations
 import select
 import time
 from collections import deque
+from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Optional, Sequence
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
-from airship_common.mavframes import decode_frames, read_datagrams
+from airship_common.mavframes import decode_frames, read_datagrams, sender_of, split_frames
 from airship_common.mavlink_ids import FC_COMPONENT_ID, GCS_SYSTEM_ID
 
 if TYPE_CHECKING:
@@ -51,6 +52,51 @@ class GcsError(RuntimeError):
 
 _ANY = ("*",)     # wait(): any message type (the condition decides)
 
+# Telemetry a vehicle streams at its rates: on a datagram link these frames are decoded only when
+# waited for or read from `latest` (the header names type and sender). A ground station that
+# follows a vehicle's whole stream for its mission progress (`airship-swarm run`) or its status
+# table decodes what it looks at. Everything else (commands, mission protocol, STATUSTEXT,
+# HEARTBEAT ...) is decoded on arrival, in order.
+STREAMED_TELEMETRY: frozenset[int] = frozenset(getattr(mav, f"MAVLINK_MSG_ID_{n}") for n in (
+    "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "ATTITUDE_QUATERNION", "VFR_HUD",
+    "SYS_STATUS", "BATTERY_STATUS", "GPS_RAW_INT", "SYSTEM_TIME", "EXTENDED_SYS_STATE", "ALTITUDE",
+    "POSITION_TARGET_LOCAL_NED", "POSITION_TARGET_GLOBAL_INT", "OBSTACLE_DISTANCE",
+    "MISSION_CURRENT", "NAV_CONTROLLER_OUTPUT", "SCALED_PRESSURE", "HIGHRES_IMU", "WIND_COV"))
+
+
+class LatestMessages(Mapping[str, Any]):
+    """The newest message of each type from a vehicle's flight controller, by type name. A
+    streamed frame is kept as it came and decoded when read (CRC and signature checked then: a
+    refused frame leaves the message before it in place)."""
+
+    def __init__(self, mav_obj) -> None:
+        self._mav = mav_obj
+        self._msgs: dict[str, Any] = {}
+        self._frames: dict[str, bytes] = {}
+
+    def put(self, msg) -> None:
+        name = msg.get_type()
+        self._msgs[name] = msg
+        self._frames.pop(name, None)
+
+    def put_frame(self, name: str, frame: bytes) -> None:
+        self._frames[name] = frame
+
+    def __getitem__(self, name: str):
+        frame = self._frames.pop(name, None)
+        if frame is not None:
+            try:
+                self._msgs[name] = self._mav.decode(bytearray(frame))
+            except Exception:  # pymavlink raises MAVError, struct.error ... on a bad frame
+                pass
+        return self._msgs[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._msgs.keys() | self._frames.keys())
+
+    def __len__(self) -> int:
+        return len(self._msgs.keys() | self._frames.keys())
+
 
 class VehicleClient:
     """A MAVLink connection to vehicle `sysid` as the ground station (system 255)."""
@@ -66,7 +112,8 @@ class VehicleClient:
         self.rx_dropped = 0
         """Frames refused on a datagram link (bad CRC or signature)."""
         self._hb_sent = 0.0
-        self.latest: dict[str, object] = {}
+        self.latest = LatestMessages(self.conn.mav)
+        self._want: frozenset[int] | None = None   # streamed ids decoded now (None: all)
         self.last_rx_wall: Optional[float] = None
         asked = []
 
@@ -105,15 +152,38 @@ class VehicleClient:
         return self._rx.popleft() if self._rx else None
 
     def _drain(self) -> None:
+        want, decode = self._want, self.conn.mav.decode
         for data in read_datagrams(self.conn):
-            msgs, dropped = decode_frames(self.conn.mav, data)
-            self.rx_dropped += dropped
-            self._rx.extend(msgs)
+            if want is None:
+                msgs, dropped = decode_frames(self.conn.mav, data)
+                self.rx_dropped += dropped
+                self._rx.extend(msgs)
+                continue
+            for msgid, frame in split_frames(data):
+                if msgid in STREAMED_TELEMETRY and msgid not in want:
+                    if sender_of(frame) == (self.sysid, FC_COMPONENT_ID):
+                        cls = mav.mavlink_map.get(msgid)
+                        if cls is not None:
+                            self.latest.put_frame(cls.msgname, frame)
+                            self.last_rx_wall = time.monotonic()
+                    continue
+                try:
+                    self._rx.append(decode(bytearray(frame)))
+                except Exception:  # as mavframes.decode_frames: a refused frame is counted
+                    self.rx_dropped += 1
 
     def wait(self, mtype: str | Iterable[str], timeout_s: float, cond: Optional[Callable] = None,
              what: Optional[str] = None):
         """Next message of `mtype` from this vehicle satisfying `cond`; GcsError on timeout."""
         types = {mtype} if isinstance(mtype, str) else set(mtype)
+        self._want = None if _ANY[0] in types else frozenset(
+            i for t in types if (i := getattr(mav, f"MAVLINK_MSG_ID_{t}", None)) is not None)
+        try:
+            return self._wait(types, timeout_s, cond, what)
+        finally:
+            self._want = frozenset()
+
+    def _wait(self, types: set[str], timeout_s: float, cond: Optional[Callable], what: Optional[str]):
         deadline = time.monotonic() + timeout_s
         while True:
             self._beat()
@@ -133,7 +203,7 @@ class VehicleClient:
             return False
         if msg.get_srcComponent() == FC_COMPONENT_ID:
             self.last_rx_wall = time.monotonic()
-            self.latest[msg.get_type()] = msg
+            self.latest.put(msg)
             if msg.get_type() == "HEARTBEAT":
                 self.heartbeat = msg
         return True
