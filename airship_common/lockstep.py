@@ -652,6 +652,12 @@ class LockstepClock:
         self._stopped = False
         self._closed = False
         self._held_after: tuple[int, int] | None = None
+        # Readable once a message is queued after arm_wake(): a process that serves sockets
+        # while held selects on it with them (TickPacer) instead of polling for the tick.
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)
+        self._wake_armed = False
         self.ticks_seen = 0
         """Ticks returned by wait_tick."""
         self.tick_payload = b""
@@ -692,6 +698,12 @@ class LockstepClock:
         with self._cond:
             self._pending.append((*tick, payload[_TICK.size:]))
             self._cond.notify_all()
+            if self._wake_armed:
+                self._wake_armed = False
+                try:
+                    self._wake_w.send(b"\0")
+                except OSError:   # full or closed: the waiter wakes at its timeout instead
+                    pass
 
     def _on_master(self, sample: zenoh.Sample) -> None:
         try:
@@ -736,6 +748,24 @@ class LockstepClock:
         and no newer tick has come yet (LockstepMaster.hold)."""
         with self._cond:
             return self._is_held()
+
+    def wake_socket(self) -> socket.socket:
+        """Becomes readable when a message arrives after ``arm_wake()`` (select on it)."""
+        return self._wake_r
+
+    def arm_wake(self) -> None:
+        """Make the next queued message (a tick, the stop) wake ``wake_socket``; one already
+        queued wakes it at once. Drains an earlier wake-up."""
+        try:
+            while self._wake_r.recv(64):
+                pass
+        except (BlockingIOError, OSError):
+            pass
+        with self._cond:
+            if self._pending:
+                self._wake_w.send(b"\0")
+            else:
+                self._wake_armed = True
 
     def _is_held(self) -> bool:
         return (self._acked and not self._pending and self._held_after is not None
@@ -858,6 +888,8 @@ class LockstepClock:
         except zenoh.ZError:
             pass
         undeclare_all((self._token, self._master_sub, self._tick_sub, self._ack_pub))
+        self._wake_r.close()
+        self._wake_w.close()
 
     def __enter__(self) -> LockstepClock:
         return self

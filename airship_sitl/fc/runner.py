@@ -23,9 +23,10 @@ log = logging.getLogger(__name__)
 
 
 class Pacer(Protocol):
-    def wait(self, io_wait: Callable[[float], None]) -> float:
-        """Block until the next step is due, serving I/O through io_wait(timeout_s) meanwhile;
-        return the sim time (s) to advance to."""
+    def wait(self, io_wait: Callable[..., None]) -> float:
+        """Block until the next step is due, serving I/O meanwhile through
+        io_wait(timeout_s[, wake_socket]) (a wake socket ends the wait when readable); return the
+        sim time (s) to advance to."""
         ...
 
     def done(self) -> None:
@@ -71,24 +72,22 @@ class TickPacer:
     With `timeout_s`, a wait that times out (the source raises `timeout_exc`) serves the sockets
     and returns the current sim time without acking, so heartbeats and replies keep flowing while
     the swarm's master is paused. A source with a `held` flag (LockstepClock: the master said it
-    holds the clock) is not waited on while held: the sockets are served as requests come, up to
-    `held_io_s` at a time, so a ground station's exchange with a held swarm (mission upload, arm,
-    mode) takes its round trips, not a `timeout_s` per request. `ack_payload()`: bytes sent with
+    holds the clock) is not waited on while held: the sockets and the source's `wake_socket` are
+    selected on together, so a ground station's exchange with a held swarm (mission upload, arm,
+    mode) takes its round trips, not a `timeout_s` per request, and the next tick is seen at once. `ack_payload()`: bytes sent with
     each ack (the SITL's truth)."""
 
     def __init__(self, ticks: Any, timeout_s: Optional[float] = None,
                  timeout_exc: type[BaseException] = TimeoutError,
-                 ack_payload: Optional[Callable[[], bytes]] = None,
-                 held_io_s: float = 0.01) -> None:
+                 ack_payload: Optional[Callable[[], bytes]] = None) -> None:
         self.ticks = ticks
         self.timeout_s = timeout_s
         self.timeout_exc = timeout_exc
         self.ack_payload = ack_payload
-        self.held_io_s = held_io_s
-        self._knows_holds = hasattr(ticks, "held")
+        self._knows_holds = hasattr(ticks, "held") and hasattr(ticks, "wake_socket")
         self._ticked = False
 
-    def wait(self, io_wait: Callable[[float], None]) -> float:
+    def wait(self, io_wait: Callable[..., None]) -> float:
         try:
             if self._knows_holds:
                 t = self.ticks.wait_tick(self.timeout_s, held_timeout_s=0.0)
@@ -96,9 +95,12 @@ class TickPacer:
                 t = self.ticks.wait_tick(self.timeout_s)
         except self.timeout_exc:
             self._ticked = False
-            # Held: block on the sockets (a request is answered when it comes); the next tick is
-            # seen within held_io_s.
-            io_wait(self.held_io_s if self._knows_holds and self.ticks.held else 0.0)
+            if self._knows_holds and self.ticks.held:
+                # A request is answered when it comes, the next tick ends the wait.
+                self.ticks.arm_wake()
+                io_wait(self.timeout_s, self.ticks.wake_socket())
+            else:
+                io_wait(0.0)
             return self.ticks.now()
         self._ticked = True
         io_wait(0.0)
@@ -132,12 +134,16 @@ class Runner:
         self.on_step = on_step
         self._socks = list(self.links.values())
 
-    def _io(self, timeout_s: float) -> None:
+    def _io(self, timeout_s: Optional[float], wake: Any = None) -> None:
+        """Serve the links that have data within timeout_s; `wake` (a socket): also return
+        when it becomes readable."""
         try:
-            ready, _, _ = select.select(self._socks, [], [], timeout_s)
+            ready, _, _ = select.select(self._socks if wake is None else [*self._socks, wake], [], [], timeout_s)
         except (InterruptedError, OSError):
             ready = []
         for link in ready:
+            if link is wake:
+                continue
             for m in link.receive():
                 try:
                     self.fc.handle(m, link.name)
