@@ -324,6 +324,15 @@ class ControllerParams:
         distance error): the turn terms and bearing_gain act near the formation place only.
     wind_tau_s: time constant (s) of the low-pass on the wind estimate (OwnState.wind_ne_mps);
         the mean wind matters for the turn offset, gusts are left to the feedback.
+    pass_side_gain: after a formation switch, until the follower first comes near its new place
+        (place_proximity >= transit_done_proximity), each sensed obstacle nearer than the place
+        has its repeller moved by up to pass_side_gain * (1 - place_proximity) times its width
+        away from the place's side (heading.place_side_repeller), so the follower passes the
+        mates in its way on the side of its place; 0 = the paper's repellers throughout.
+    pass_side_full_m: clearance (m) below which that shift fades out linearly toward contact,
+        and the margin (m) by which an obstacle must be nearer than the place to be in the way
+        (heading.pass_side_weight).
+    transit_done_proximity: place_proximity at which a follower has arrived after a switch.
     """
 
     dt_s: float = 0.1
@@ -365,6 +374,9 @@ class ControllerParams:
     approach_full_mps: float = 0.6
     place_sigma: float = 0.35
     wind_tau_s: float = 10.0
+    pass_side_gain: float = 1.0
+    pass_side_full_m: float = 10.0
+    transit_done_proximity: float = 0.5
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -389,6 +401,7 @@ class ControllerParams:
                 "sigma_v_mps",
                 "anticipation_s",
                 "bearing_gain",
+                "pass_side_gain",
             )
         ]
         for name in positive:
@@ -401,6 +414,7 @@ class ControllerParams:
             "k_v",
             "anticipation_s",
             "bearing_gain",
+            "pass_side_gain",
         ):
             if getattr(self, name) < 0.0:
                 raise ParameterError(name, f"{getattr(self, name)!r} must be >= 0")
@@ -423,6 +437,10 @@ class ControllerParams:
                 "approach_full_mps",
                 f"{self.approach_full_mps} must exceed approach_ignore_mps = "
                 f"{self.approach_ignore_mps}",
+            )
+        if self.transit_done_proximity >= 1.0:
+            raise ParameterError(
+                "transit_done_proximity", f"{self.transit_done_proximity} must be < 1"
             )
         if self.heading_leash_rad > math.pi:
             raise ParameterError("heading_leash_rad", f"{self.heading_leash_rad} > pi")
@@ -494,6 +512,7 @@ class FormationController:
     _state: ControllerState | None = field(default=None, init=False, repr=False)
     _r_j_radps: float | None = field(default=None, init=False, repr=False)
     _wind_ne_mps: tuple[float, float] | None = field(default=None, init=False, repr=False)
+    _in_transit: bool = field(default=False, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.row.validate(self.airship_id if self.airship_id is not None else -1)
@@ -513,15 +532,26 @@ class FormationController:
         return ControllerState(self._state.psi_d_rad, self._state.v_mps, self._state.h_d_up_m)
 
     def set_row(self, row: FormationRow) -> None:
-        """Switch formation (new row); the dynamical state is kept."""
+        """Switch formation (new row); the dynamical state is kept. A follower whose row changes
+        is in transit to its new place until it first comes near it (ControllerParams
+        pass_side_gain)."""
         row.validate(self.airship_id if self.airship_id is not None else -1)
+        if row != self.row:
+            self._in_transit = not row.is_lead
         self.row = row
+
+    @property
+    def in_transit(self) -> bool:
+        """True from a formation switch that changed this follower's row until it first came
+        near its new place."""
+        return self._in_transit
 
     def reset(self) -> None:
         """Forget the dynamical state; the next step starts from the measured state."""
         self._state = None
         self._r_j_radps = None
         self._wind_ne_mps = None
+        self._in_transit = False
 
     def step(
         self,
@@ -573,7 +603,7 @@ class FormationController:
             w = self._wind_ne_mps
             self._wind_ne_mps = (w[0] + a * (w_now[0] - w[0]), w[1] + a * (w_now[1] - w[1]))
 
-        repellers = self._repellers(own, leader_or_target, obstacles)
+        repellers = self._repellers(own, leader_or_target, obstacles, self._transit(own, leader_or_target))
         d_obs = min((r.d_m for r in repellers), default=math.inf)
 
         n_sub = max(1, math.ceil(dt_s / p.dt_s - 1e-9))
@@ -624,17 +654,56 @@ class FormationController:
 
     # -- internals ------------------------------------------------------------------------------
 
+    def _transit(
+        self, own: OwnState, leader_or_target: LeaderOrTarget
+    ) -> tuple[float, tuple[float, float]] | None:
+        """(1 - place_proximity, the place's NED north/east) while the follower is in transit
+        after a formation switch and has not yet come near its new place; None otherwise (and
+        the transit ends when the follower is near its place)."""
+        p, row = self.params, self.row
+        if not self._in_transit or p.pass_side_gain <= 0.0:
+            return None
+        if not isinstance(leader_or_target, LeaderState):
+            return None
+        leader = leader_or_target
+        near = hd.place_proximity(
+            hd.bearing(own.p_ned_m, leader.p_ned_m),
+            hd.horizontal_distance(own.p_ned_m, leader.p_ned_m),
+            leader.psi_rad,
+            row.l_d_m,
+            row.dgamma_d_rad,
+            p.place_sigma,
+        )
+        if near >= p.transit_done_proximity:
+            self._in_transit = False
+            return None
+        place = hd.formation_place(leader.p_ned_m, leader.psi_rad, row.l_d_m, row.dgamma_d_rad)
+        return p.pass_side_gain * (1.0 - near), place
+
     def _repellers(
-        self, own: OwnState, leader_or_target: LeaderOrTarget, obstacles: Sequence[Obstacle]
+        self,
+        own: OwnState,
+        leader_or_target: LeaderOrTarget,
+        obstacles: Sequence[Obstacle],
+        transit: tuple[float, tuple[float, float]] | None = None,
     ) -> list[hd.Repeller]:
         p = self.params
         r_eff = p.r_airship_m + p.obstacle_margin_m
         reps = []
+        if transit is not None:
+            place = (transit[1][0], transit[1][1], 0.0)
+            psi_place = hd.bearing(own.p_ned_m, place)
+            d_place = hd.horizontal_distance(own.p_ned_m, place)
         for obstacle in obstacles:
             psi_obs, d_c = obstacle.direction_and_distance(own)
             rep = hd.obstacle_repeller(
                 psi_obs, d_c, obstacle.radius_m, r_eff, p.beta1, p.beta2_m, p.obstacle_range_m
             )
+            if transit is not None:
+                w = hd.pass_side_weight(transit[0], rep.d_m, d_c, d_place, p.pass_side_full_m)
+                rep = rep._replace(
+                    psi_obs=hd.place_side_repeller(rep.psi_obs, rep.sigma, psi_place, w)
+                )
             w = hd.approach_weight(
                 obstacle.closing_mps,
                 rep.d_m,

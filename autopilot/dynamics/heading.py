@@ -403,3 +403,67 @@ def oblique_relaxation_rate(
     delta = oblique_swing(dgamma_d)
     k = 2.0 * w_a - 1.0
     return lambda_obl * math.sqrt(math.cos(delta) ** 2 + (math.sin(delta) * k) ** 2)
+
+
+# ---------------------------------------------------------------------------------------------
+# Formation switch: pass the mates in the way on the side of the new place
+# ---------------------------------------------------------------------------------------------
+
+
+def formation_place(
+    p_j_ned_m: tuple[float, ...], psi_j: float, l_d_m: float, dgamma_d: float
+) -> tuple[float, float]:
+    """(north, east) (m) of a follower's formation place (Sec. 3, Fig. 5; section 1 of
+    docs/attractor_dynamics.md): p_j - l_d (cos(psi_j - dgamma_d), sin(psi_j - dgamma_d)), where
+    the follower sees its leader at gamma_i = psi_j - dgamma_d from l_d away."""
+    return (
+        p_j_ned_m[0] - l_d_m * math.cos(psi_j - dgamma_d),
+        p_j_ned_m[1] - l_d_m * math.sin(psi_j - dgamma_d),
+    )
+
+
+def pass_side_weight(
+    transit: float, d_m: float, d_centre_m: float, d_place_m: float, d_full_m: float
+) -> float:
+    """Weight in [0, 1] of the pass-side shift (place_side_repeller) of one repeller (eq. 1 of
+    IECON'98, the repellers of eq. 15's heading dynamics); not in the paper.
+
+    transit: how far the follower still is from its place after a formation switch, in [0, 1]
+    (1 - place_proximity while the switch lasts, 0 otherwise). d_m: the obstacle's clearance
+    (m, IECON eq. 2's d_i); d_centre_m, d_place_m: horizontal distances (m) from the follower to
+    the obstacle and to its place. Product of
+    - transit: in formation the repellers are the paper's, symmetric;
+    - min(1, d_m / d_full_m): the shift fades out toward contact, where only the plain repeller
+      may decide (a close obstacle is never steered into);
+    - min(1, max(0, (d_place_m - d_centre_m) / d_full_m)): only an obstacle nearer than the
+      place is in the way to it."""
+    if transit <= 0.0:
+        return 0.0
+    near = min(1.0, max(0.0, d_m / d_full_m))
+    ahead = min(1.0, max(0.0, (d_place_m - d_centre_m) / d_full_m))
+    return min(1.0, transit) * near * ahead
+
+
+def place_side_repeller(psi_obs: float, sigma: float, psi_place: float, weight: float) -> float:
+    """Direction (rad) at which to erect an obstacle's repeller so that a follower passes it on
+    the side of its formation place; not in the paper:
+
+        psi_obs' = psi_obs - weight * max(0, cos x) * sigma * clip(x / sigma, -1, 1),
+        x = wrap(psi_place - psi_obs).
+
+    At a formation switch a mate that the follower did not see as a repeller before (it was its
+    leader, whose sectors are left out) can sit straight ahead, on the new formation attractor:
+    the attractor then bifurcates into two, one on each side of the repeller, and the heading
+    state at the switch picks the side (Sec. 3's decisions by bifurcation). paper_fig7 with
+    turbulence seed 3: at the column -> V switch airship 3 headed 6.8 deg, 6 deg right of airship
+    2 dead ahead, passed it on the right, the side of airship 2's new place, and stayed there:
+    39 % / 99.6 deg, 10.1 m between the two. The repeller moved by up to its width sigma_i
+    (IECON eq. 3) away from the place's side turns every heading between the obstacle and the
+    place toward the place's side, so the side is the place's, whatever the heading was at the
+    switch. weight = 0 (pass_side_weight), x = 0 (place straight behind the obstacle) or an
+    obstacle abeam of the way to the place (|x| >= 90 deg): the paper's repeller at psi_obs."""
+    x = wrap(psi_place - psi_obs)
+    if weight <= 0.0 or math.cos(x) <= 0.0:
+        return psi_obs
+    shift = sigma * max(-1.0, min(1.0, x / sigma))
+    return wrap(psi_obs - weight * math.cos(x) * shift)
