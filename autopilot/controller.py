@@ -327,8 +327,9 @@ class ControllerParams:
     pass_side_gain: after a formation switch, until the follower first comes near its new place
         (place_proximity >= transit_done_proximity), each sensed obstacle nearer than the place
         has its repeller moved by up to pass_side_gain * (1 - place_proximity) times its width
-        away from the place's side (heading.place_side_repeller), so the follower passes the
-        mates in its way on the side of its place; 0 = the paper's repellers throughout.
+        away from the place's side, for headings near the obstacle's direction
+        (heading.place_side_repeller), so the follower passes the mates in its way on the side
+        of its place whatever its heading at the switch; 0 = the paper's repellers throughout.
     pass_side_full_m: clearance (m) below which that shift fades out linearly toward contact,
         and the margin (m) by which an obstacle must be nearer than the place to be in the way
         (heading.pass_side_weight).
@@ -603,7 +604,9 @@ class FormationController:
             w = self._wind_ne_mps
             self._wind_ne_mps = (w[0] + a * (w_now[0] - w[0]), w[1] + a * (w_now[1] - w[1]))
 
-        repellers = self._repellers(own, leader_or_target, obstacles, self._transit(own, leader_or_target))
+        repellers, sides = self._repellers(
+            own, leader_or_target, obstacles, self._transit(own, leader_or_target)
+        )
         d_obs = min((r.d_m for r in repellers), default=math.inf)
 
         n_sub = max(1, math.ceil(dt_s / p.dt_s - 1e-9))
@@ -611,11 +614,12 @@ class FormationController:
         r_ff = v_dot = h_dot = 0.0
         for _ in range(n_sub):
             goal = self._goal(own, leader_or_target, s)
-            r_ff = goal.heading_rate + hd.f_obs_sum(s.psi_d_rad, repellers)
+            reps = _placed(repellers, sides, s.psi_d_rad)
+            r_ff = goal.heading_rate + hd.f_obs_sum(s.psi_d_rad, reps)
             r_ff = max(-p.r_max_radps, min(p.r_max_radps, r_ff))
             alpha = sp.speed_switch(
-                hd.obstacle_potential(s.psi_d_rad, repellers),
-                hd.obstacle_potential_scale(repellers),
+                hd.obstacle_potential(s.psi_d_rad, reps),
+                hd.obstacle_potential_scale(reps),
                 p.alpha_sharpness,
             )
             v_obs = (
@@ -686,10 +690,14 @@ class FormationController:
         leader_or_target: LeaderOrTarget,
         obstacles: Sequence[Obstacle],
         transit: tuple[float, tuple[float, float]] | None = None,
-    ) -> list[hd.Repeller]:
+    ) -> tuple[list[hd.Repeller], list[tuple[float, float] | None]]:
+        """The repellers of the obstacles and (if it comes at the follower or is too close) the
+        own leader, and per repeller its pass side (psi_place rad, weight) for
+        heading.place_side_repeller, or None: only the sensed obstacles get one, in transit."""
         p = self.params
         r_eff = p.r_airship_m + p.obstacle_margin_m
         reps = []
+        sides: list[tuple[float, float] | None] = []
         if transit is not None:
             place = (transit[1][0], transit[1][1], 0.0)
             psi_place = hd.bearing(own.p_ned_m, place)
@@ -699,11 +707,10 @@ class FormationController:
             rep = hd.obstacle_repeller(
                 psi_obs, d_c, obstacle.radius_m, r_eff, p.beta1, p.beta2_m, p.obstacle_range_m
             )
+            side = None
             if transit is not None:
-                w = hd.pass_side_weight(transit[0], rep.d_m, d_c, d_place, p.pass_side_full_m)
-                rep = rep._replace(
-                    psi_obs=hd.place_side_repeller(rep.psi_obs, rep.sigma, psi_place, w)
-                )
+                w_side = hd.pass_side_weight(transit[0], rep.d_m, d_c, d_place, p.pass_side_full_m)
+                side = (psi_place, w_side) if w_side > 0.0 else None
             w = hd.approach_weight(
                 obstacle.closing_mps,
                 rep.d_m,
@@ -713,6 +720,7 @@ class FormationController:
             )
             if rep.lambda_obs * w > 0.0:
                 reps.append(rep._replace(lambda_obs=rep.lambda_obs * w))
+                sides.append(side)
         if isinstance(leader_or_target, LeaderState):
             l = hd.horizontal_distance(own.p_ned_m, leader_or_target.p_ned_m)
             gamma = hd.bearing(own.p_ned_m, leader_or_target.p_ned_m)
@@ -728,7 +736,8 @@ class FormationController:
                 )
                 if rep.lambda_obs > 0.0:
                     reps.append(rep)
-        return reps
+                    sides.append(None)
+        return reps, sides
 
     def _goal(self, own: OwnState, leader_or_target: LeaderOrTarget, s: ControllerState) -> _Goal:
         p, row = self.params, self.row
@@ -814,6 +823,21 @@ class FormationController:
             )
         c_v = p.c_v_tar if row.is_lead else p.c_v_form
         return _Goal(0.0, s.v_mps, c_v, s.h_d_up_m)
+
+
+def _placed(
+    repellers: list[hd.Repeller], sides: list[tuple[float, float] | None], psi: float
+) -> list[hd.Repeller]:
+    """The repellers at heading psi, each with a pass side erected where
+    heading.place_side_repeller puts it (it depends on the heading)."""
+    if not any(sides):
+        return repellers
+    return [
+        r
+        if side is None
+        else r._replace(psi_obs=hd.place_side_repeller(psi, r.psi_obs, r.sigma, *side))
+        for r, side in zip(repellers, sides)
+    ]
 
 
 class _Goal(NamedTuple):

@@ -444,26 +444,32 @@ def pass_side_weight(
     return min(1.0, transit) * near * ahead
 
 
-def place_side_repeller(psi_obs: float, sigma: float, psi_place: float, weight: float) -> float:
-    """Direction (rad) at which to erect an obstacle's repeller so that a follower passes it on
-    the side of its formation place; not in the paper:
+def place_side_repeller(
+    psi: float, psi_obs: float, sigma: float, psi_place: float, weight: float
+) -> float:
+    """Direction (rad) at which to erect an obstacle's repeller (IECON'98 eq. 1) so that a
+    follower heading psi passes the obstacle on the side of its formation place; not in the paper:
 
-        psi_obs' = psi_obs - weight * max(0, cos x) * sigma * clip(x / sigma, -1, 1),
-        x = wrap(psi_place - psi_obs).
+        psi_obs' = psi_obs - weight g(psi) max(0, cos x) sigma clip(x / sigma, -1, 1),
+        x = wrap(psi_place - psi_obs),  g(psi) = exp(-wrap(psi - psi_obs)^2 / (2 sigma^2)).
 
     At a formation switch a mate that the follower did not see as a repeller before (it was its
-    leader, whose sectors are left out) can sit straight ahead, on the new formation attractor:
-    the attractor then bifurcates into two, one on each side of the repeller, and the heading
-    state at the switch picks the side (Sec. 3's decisions by bifurcation). paper_fig7 with
-    turbulence seed 3: at the column -> V switch airship 3 headed 6.8 deg, 6 deg right of airship
-    2 dead ahead, passed it on the right, the side of airship 2's new place, and stayed there:
-    39 % / 99.6 deg, 10.1 m between the two. The repeller moved by up to its width sigma_i
-    (IECON eq. 3) away from the place's side turns every heading between the obstacle and the
-    place toward the place's side, so the side is the place's, whatever the heading was at the
-    switch. weight = 0 (pass_side_weight), x = 0 (place straight behind the obstacle) or an
-    obstacle abeam of the way to the place (|x| >= 90 deg): the paper's repeller at psi_obs."""
+    leader, whose sensor sectors are left out) can sit straight ahead, on the new formation
+    attractor: the attractor then bifurcates into two, one on each side of the repeller, and the
+    heading state at the switch picks the side (Sec. 3's decisions by bifurcation). paper_fig7
+    with turbulence seed 3: at the column -> V switch airship 3 headed 6.8 deg, 6 deg right of
+    airship 2 dead ahead, passed it on the right, the side of airship 2's new place, and stayed
+    there: 39 % / 99.6 deg, 10.1 m between the two. The repeller moved by up to its width
+    sigma_i (IECON eq. 3) away from the place's side turns the headings near the obstacle's
+    direction, on either side, toward the place's side. g keeps the paper's repeller for a
+    heading already well clear of the obstacle (about sigma and more): there the moved repeller
+    would push the heading further to the side it is on, and the place's side may be the other.
+    weight = 0 (pass_side_weight), x = 0 (place straight behind the obstacle) or an obstacle
+    abeam or behind on the way to the place (|x| >= 90 deg): the paper's repeller at psi_obs."""
     x = wrap(psi_place - psi_obs)
     if weight <= 0.0 or math.cos(x) <= 0.0:
         return psi_obs
+    y = wrap(psi - psi_obs)
+    g = math.exp(-y * y / (2.0 * sigma * sigma))
     shift = sigma * max(-1.0, min(1.0, x / sigma))
-    return wrap(psi_obs - weight * math.cos(x) * shift)
+    return wrap(psi_obs - weight * g * math.cos(x) * shift)
