@@ -74,8 +74,8 @@ class TickPacer:
     the swarm's master is paused. A source with a `held` flag (LockstepClock: the master said it
     holds the clock) is not waited on while held: the sockets and the source's `wake_socket` are
     selected on together, so a ground station's exchange with a held swarm (mission upload, arm,
-    mode) takes its round trips, not a `timeout_s` per request, and the next tick is seen at once. `ack_payload()`: bytes sent with
-    each ack (the SITL's truth)."""
+    mode) takes its round trips, not a `timeout_s` per request, and the next tick is seen at once.
+    `ack_payload()`: bytes sent with each ack (the SITL's truth)."""
 
     def __init__(self, ticks: Any, timeout_s: Optional[float] = None,
                  timeout_exc: type[BaseException] = TimeoutError,
@@ -138,7 +138,8 @@ class Runner:
         """Serve the links that have data within timeout_s; `wake` (a socket): also return
         when it becomes readable."""
         try:
-            ready, _, _ = select.select(self._socks if wake is None else [*self._socks, wake], [], [], timeout_s)
+            watched = self._socks if wake is None else [*self._socks, wake]
+            ready, _, _ = select.select(watched, [], [], timeout_s)
         except (InterruptedError, OSError):
             ready = []
         for link in ready:
