@@ -68,16 +68,23 @@ def sender_of(frame: bytes) -> tuple[int, int]:
     return (frame[5], frame[6]) if frame[0] == V2_MAGIC else (frame[3], frame[4])
 
 
+def decode_frame(mav, frame: bytes):
+    """One whole frame decoded by the pymavlink ``MAVLink`` object ``mav`` (its dialect, CRC and
+    signing checks); None if it refuses the frame (bad CRC or signature). A message id outside
+    the dialect comes back as pymavlink's MAVLink_unknown, as from its parser."""
+    try:
+        return mav.decode(bytearray(frame))
+    except Exception:  # pymavlink raises MAVError, struct.error, KeyError... on bad frames
+        return None
+
+
 def decode_frames(mav, buf: bytes) -> tuple[list, int]:
-    """([message, ...], frames dropped) of the whole frames in ``buf``, decoded by the pymavlink
-    ``MAVLink`` object ``mav`` (its dialect, CRC and signing checks). A frame it refuses (bad CRC
-    or signature) is dropped and counted; a message id outside the dialect comes back as
-    pymavlink's MAVLink_unknown, as from its parser."""
+    """([message, ...], frames dropped) of the whole frames in ``buf`` (decode_frame each)."""
     out, dropped = [], 0
-    decode = mav.decode
     for _msgid, frame in split_frames(buf):
-        try:
-            out.append(decode(bytearray(frame)))
-        except Exception:  # pymavlink raises MAVError, struct.error, KeyError... on bad frames
+        msg = decode_frame(mav, frame)
+        if msg is None:
             dropped += 1
+        else:
+            out.append(msg)
     return out, dropped

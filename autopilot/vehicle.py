@@ -19,7 +19,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 from airship_common.geodesy import NedFrame
-from airship_common.mavframes import V2_MAGIC, decode_frames, read_datagrams, split_frames
+from airship_common.mavframes import decode_frames, read_datagrams, sender_of, split_frames
 from airship_common.mavlink_ids import FORMATION_MODULE_COMPONENT_ID, FC_COMPONENT_ID
 
 POSITION_MESSAGES = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")
@@ -183,7 +183,7 @@ class VehicleLink:
             self._rx.append(data)
             for msgid, frame in split_frames(data):
                 name = _POSITION_IDS.get(msgid)
-                if name is not None and frame[5 if frame[0] == V2_MAGIC else 3] == self.sysid:
+                if name is not None and sender_of(frame)[0] == self.sysid:
                     self.latest_frames[name] = frame
 
     def poll(self) -> int:

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Optional, Sequence
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
-from airship_common.mavframes import decode_frames, read_datagrams, sender_of, split_frames
+from airship_common.mavframes import decode_frame, read_datagrams, sender_of, split_frames
 from airship_common.mavlink_ids import FC_COMPONENT_ID, GCS_SYSTEM_ID
 
 if TYPE_CHECKING:
@@ -84,11 +84,8 @@ class LatestMessages(Mapping[str, Any]):
 
     def __getitem__(self, name: str):
         frame = self._frames.pop(name, None)
-        if frame is not None:
-            try:
-                self._msgs[name] = self._mav.decode(bytearray(frame))
-            except Exception:  # pymavlink raises MAVError, struct.error ... on a bad frame
-                pass
+        if frame is not None and (msg := decode_frame(self._mav, frame)) is not None:
+            self._msgs[name] = msg
         return self._msgs[name]
 
     def __iter__(self) -> Iterator[str]:
@@ -113,7 +110,7 @@ class VehicleClient:
         """Frames refused on a datagram link (bad CRC or signature)."""
         self._hb_sent = 0.0
         self.latest = LatestMessages(self.conn.mav)
-        self._want: frozenset[int] | None = None   # streamed ids decoded now (None: all)
+        self._want: frozenset[int] | None = frozenset()   # streamed ids decoded now (None: all)
         self.last_rx_wall: Optional[float] = None
         asked = []
 
@@ -152,25 +149,19 @@ class VehicleClient:
         return self._rx.popleft() if self._rx else None
 
     def _drain(self) -> None:
-        want, decode = self._want, self.conn.mav.decode
+        want = self._want
         for data in read_datagrams(self.conn):
-            if want is None:
-                msgs, dropped = decode_frames(self.conn.mav, data)
-                self.rx_dropped += dropped
-                self._rx.extend(msgs)
-                continue
             for msgid, frame in split_frames(data):
-                if msgid in STREAMED_TELEMETRY and msgid not in want:
+                if want is not None and msgid in STREAMED_TELEMETRY and msgid not in want:
                     if sender_of(frame) == (self.sysid, FC_COMPONENT_ID):
-                        cls = mav.mavlink_map.get(msgid)
-                        if cls is not None:
-                            self.latest.put_frame(cls.msgname, frame)
-                            self.last_rx_wall = time.monotonic()
+                        self.latest.put_frame(mav.mavlink_map[msgid].msgname, frame)
+                        self.last_rx_wall = time.monotonic()
                     continue
-                try:
-                    self._rx.append(decode(bytearray(frame)))
-                except Exception:  # as mavframes.decode_frames: a refused frame is counted
+                msg = decode_frame(self.conn.mav, frame)
+                if msg is None:
                     self.rx_dropped += 1
+                else:
+                    self._rx.append(msg)
 
     def wait(self, mtype: str | Iterable[str], timeout_s: float, cond: Optional[Callable] = None,
              what: Optional[str] = None):
