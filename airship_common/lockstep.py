@@ -461,11 +461,12 @@ class LockstepMaster:
         """Tell participants the clock is held after the last acknowledged tick (the caller
         does not step it for a while: a ground-station step). A participant waiting with
         ``held_timeout_s`` then stops waiting at once and serves its links until the next tick,
-        instead of after its usual timeout. Nothing is sent while a tick is outstanding."""
-        if self._closed or not self._started or self._pending_k is not None:
+        instead of after its usual timeout. Nothing is sent while a tick is outstanding or before
+        the first (a participant knows the run from its first tick)."""
+        if self._closed or self._pending_k is not None or self._next_k == 0:
             return
         k = self._next_k - 1
-        self._put_all(_TICK.pack(self.run_id, k, max(k, 0) * self.quantum_s, _FLAG_HOLD))
+        self._put_all(_TICK.pack(self.run_id, k, k * self.quantum_s, _FLAG_HOLD))
 
     def stop(self) -> None:
         """Tell participants the run is over (their wait_tick raises ClockStopped)."""
@@ -768,8 +769,7 @@ class LockstepClock:
                 self._wake_armed = True
 
     def _is_held(self) -> bool:
-        return (self._acked and not self._pending and self._held_after is not None
-                and self._held_after == (self._run_id, -1 if self._k is None else self._k))
+        return self._acked and not self._pending and self._held_after == (self._run_id, self._k)
 
     def wait_tick(self, timeout_s: float | None = None, held_timeout_s: float | None = None) -> float:
         """Block until the next tick; return its sim time (s).
