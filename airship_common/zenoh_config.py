@@ -1,8 +1,9 @@
-"""Zenoh session configurations for the swarm bus: one router per host, every process its client.
+"""Zenoh session configurations for the swarm bus: one router per host, its clients and peers.
 
 The embedded default (one host) is a Python session in ROUTER mode listening on a loopback TCP
-endpoint, hosted by the launcher; every airship process and the ground station open a CLIENT
-session connected to it. Multicast scouting is always off: its default interface choice is the
+endpoint, hosted by the launcher; the airship processes and the ground station open CLIENT
+sessions connected to it, or (formation modules of small swarms) PEER sessions connected to it
+that link to each other directly (`peer_config`, `wait_for_peers`; docs/transport.md). Multicast scouting is always off: its default interface choice is the
 host NIC, not loopback, and peers behind a router do not see each other's data without gossip
 (notes/zenoh.md, sections 2.2 and 2.3). Across hosts, each host's router also connects to the
 other hosts' routers, optionally authenticated with user/password (notes/zenoh.md, section 6).
@@ -21,6 +22,7 @@ import random
 import re
 import socket
 import threading
+import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -226,19 +228,61 @@ def client_config(
     notes/zenoh.md 2.4) and re-declares its subscriptions by itself. ``lease_ms`` None:
     `default_lease_ms()`.
     """
+    return _connected_config("client", connect_endpoints, [], lease_ms, connect_timeout_ms, auth)
+
+
+def peer_config(
+    connect_endpoints: str | Sequence[str],
+    *,
+    listen: str = "tcp/127.0.0.1:0",
+    lease_ms: int | None = None,
+    connect_timeout_ms: int = DEFAULT_CONNECT_TIMEOUT_MS,
+    auth: UserPassword | None = None,
+) -> zenoh.Config:
+    """Config of a peer session: connected to the router(s) at ``connect_endpoints`` like a
+    client, and listening on ``listen`` (loopback, a port the OS picks) so that the other peers
+    behind the same router, told of it by the router's gossip, link to it directly.
+
+    Data between two peers goes over their direct link, one hop instead of two through the
+    router; a router does not forward between peers (notes/zenoh.md 2.2), so whoever relies on
+    peer-to-peer data waits for the links first (`wait_for_peers`). Clients of the router reach
+    peers through the router as before.
+    """
+    return _connected_config("peer", connect_endpoints, [_check_endpoint(listen)], lease_ms,
+                             connect_timeout_ms, auth)
+
+
+def _connected_config(mode: str, connect_endpoints: str | Sequence[str], listen: list[str],
+                      lease_ms: int | None, connect_timeout_ms: int, auth: UserPassword | None) -> zenoh.Config:
     eps = _as_list(connect_endpoints)
     if not eps:
-        raise ValueError("client_config needs at least one router endpoint")
+        raise ValueError(f"{mode}_config needs at least one router endpoint")
     conf = _common(default_lease_ms() if lease_ms is None else lease_ms, auth)
-    conf["mode"] = "client"
+    conf["mode"] = mode
     conf["connect"] = {
         "endpoints": eps,
         "timeout_ms": int(connect_timeout_ms),
         "retry": {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 2},
     }
-    # A client never needs to listen.
-    conf["listen"] = {"endpoints": []}
+    conf["listen"] = {"endpoints": listen}
+    if mode == "peer":
+        # Without multicast there is nobody to wait for at open; the default delay costs 0.5 s.
+        conf["scouting"]["delay"] = 0
     return zenoh.Config.from_json5(json.dumps(conf))
+
+
+def wait_for_peers(session: zenoh.Session, count: int, timeout_s: float) -> None:
+    """Block until ``session`` has direct links to at least ``count`` peers (start-up only, wall
+    time); raises TimeoutError naming how many it has after ``timeout_s``."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        have = len(session.info.peers_zid())
+        if have >= count:
+            return
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"Zenoh peer session: {have} of {count} peers linked after {timeout_s:g} s "
+                               "(the others are not up, or the router's gossip does not reach them)")
+        time.sleep(0.01)
 
 
 @contextlib.contextmanager

@@ -173,8 +173,11 @@ class Swarm:
     def _autopilot_argv(self, a) -> list[str]:
         o = self.opts
         seed = self.scenario.seed if o.seed is None else o.seed
-        return [sys.executable, "-m", "autopilot.cli", "--id", str(a.id), "--port-offset", str(o.port_offset),
+        argv = [sys.executable, "-m", "autopilot.cli", "--id", str(a.id), "--port-offset", str(o.port_offset),
                 "--bus", self.endpoint, "--swarm", o.swarm_id, "--clock", "lockstep", "--seed", str(seed)]
+        if self.scenario.formation_links_direct and len(self.scenario.airships) > 1:
+            argv += ["--peers", str(len(self.scenario.airships) - 1)]
+        return argv
 
     def child_env(self) -> dict[str, str]:
         """Environment of every child: MAVLink 2, unbuffered output, and the scenario's Zenoh

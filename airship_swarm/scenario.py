@@ -302,6 +302,10 @@ class SimulationSpec(_Strict):
 _ZENOH_ENDPOINT = re.compile(r"^(tcp|udp|tls|quic|ws|unixsock-stream)/\S+$")
 
 
+MESH_MAX_AIRSHIPS = 10
+"""bus.formation_links "auto": the largest swarm whose formation modules link directly."""
+
+
 class BusSpec(_Strict):
     """Multi-host Zenoh bus (omitted: the launcher's embedded router on 127.0.0.1).
 
@@ -313,12 +317,18 @@ class BusSpec(_Strict):
         process the launcher starts: a session that sends nothing for this long (a hung or
         starved process) is declared gone. Large swarms on few cores need more, so that
         overload slows the clock instead of ending the run.
+    formation_links: how the formation modules reach each other over Zenoh. "direct": as peers
+        linked to each other (the router's gossip introduces them), one hop per leader sample;
+        "router": as clients of the router, two hops; "auto" (default): direct for swarms of up
+        to MESH_MAX_AIRSHIPS airships, router for larger ones (a mesh of N peers has N(N-1)/2
+        links, each with its own keep-alives).
     """
 
     router_listen: list[str] = Field(default_factory=list)
     router_connect: list[str] = Field(default_factory=list)
     config_file: Path | None = None
     lease_ms: int = Field(default=DEFAULT_LEASE_MS, ge=LEASE_MS_MIN, le=LEASE_MS_MAX)
+    formation_links: Literal["auto", "direct", "router"] = "auto"
 
     @field_validator("router_listen", "router_connect")
     @classmethod
@@ -366,6 +376,14 @@ class Scenario(_Strict):
     def lease_ms(self) -> int:
         """Zenoh lease (ms) of the swarm's sessions (`bus.lease_ms`, default 2000)."""
         return self.bus.lease_ms if self.bus is not None else DEFAULT_LEASE_MS
+
+    @property
+    def formation_links_direct(self) -> bool:
+        """Whether the formation modules are Zenoh peers linked to each other (`bus.formation_links`)."""
+        mode = self.bus.formation_links if self.bus is not None else "auto"
+        if mode == "auto":
+            return len(self.airships) <= MESH_MAX_AIRSHIPS
+        return mode == "direct"
 
     _source: Path | None = PrivateAttr(default=None)
 

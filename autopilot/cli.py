@@ -14,6 +14,11 @@ position sample of the current tick, waiting for it at most --leader-wait-ms of 
 "previous" (default with the realtime clock, whose ticks are not shared between modules) on the
 newest sample that came before the tick. The environment variable AIRSHIP_LEADER_SYNC (tick or
 previous) sets the default for a whole swarm (the launcher passes its environment on).
+
+Zenoh (--peers): by default the module is a client of the router, and a leader's sample takes
+two hops (leader -> router -> follower). With --peers K it is a peer: the router's gossip tells
+it of the other peers and they link directly (one hop); the module waits for K such links
+before it joins the clock. The launcher passes K = (formation modules - 1) on one host.
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ from typing import Optional, Sequence
 
 from airship_common.config import ConfigError, read_yaml
 from airship_common.lockstep import FreeRunningClock, LockstepClock, LockstepError
-from airship_common.zenoh_config import open_client
+from airship_common.zenoh_config import open_client, peer_config, wait_for_peers
 from airship_common.bus import SwarmBus
 from airship_common.mavlink_ids import companion_port
 from autopilot.controller import ControllerParams, ParameterError
@@ -52,6 +57,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bus", action="append", default=None,
                    help="Zenoh router endpoint (repeatable; default tcp/127.0.0.1:7447)")
     p.add_argument("--swarm", default="default", help="swarm id (Zenoh key prefix)")
+    p.add_argument("--peers", type=int, default=0,
+                   help="open the Zenoh session as a peer and wait until this many other peers (the "
+                        "swarm's other formation modules) have linked to it directly before joining "
+                        "the clock; 0 (default): a client of the router")
+    p.add_argument("--peers-wait-s", type=float, default=30.0,
+                   help="--peers: wall s to wait for the links at start-up")
     p.add_argument("--clock", choices=["lockstep", "realtime"], default="realtime")
     p.add_argument("--lockstep-phase", default="autopilot",
                    help="the master's phase this module steps in (default autopilot: after the SITLs)")
@@ -94,7 +105,19 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     cfg = ModuleConfig(airship_id=a.id, leader_timeout_s=a.leader_timeout, seed=a.seed, params=params,
                        leader_sync=sync, leader_wait_s=a.leader_wait_ms / 1000.0)
-    with open_client(a.bus or ["tcp/127.0.0.1:7447"]) as session:
+    if a.peers < 0:
+        print(f"airship-autopilot: --peers must be >= 0, got {a.peers}", file=sys.stderr)
+        return 2
+    endpoints = a.bus or ["tcp/127.0.0.1:7447"]
+    with open_client(peer_config(endpoints) if a.peers else endpoints) as session:
+        if a.peers:
+            try:
+                # A router does not forward between peers: a follower would miss its leader's
+                # samples until their direct link is up.
+                wait_for_peers(session, a.peers, a.peers_wait_s)
+            except TimeoutError as exc:
+                print(f"airship-autopilot {a.id}: {exc}", file=sys.stderr)
+                return 1
         bus = SwarmBus(session, a.swarm)
         vehicle = VehicleLink(url, a.id)
         transport = FormationTransport(bus, a.id)

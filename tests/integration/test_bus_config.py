@@ -69,3 +69,18 @@ def test_key_space():
         mavlink_key("fig7", 0)
     with pytest.raises(ValueError):
         mavlink_key("fig7", 256)
+
+
+def test_a_peer_config_listens_on_loopback_connects_to_the_router_and_gossips():
+    from airship_common.zenoh_config import peer_config
+    p = peer_config(["tcp/127.0.0.1:25001"], lease_ms=1500)
+    assert _get(p, "mode") == "peer"
+    assert _get(p, "listen/endpoints") == ["tcp/127.0.0.1:0"]
+    assert _get(p, "connect/endpoints") == ["tcp/127.0.0.1:25001"]
+    assert _get(p, "scouting/multicast/enabled") is False
+    assert _get(p, "scouting/gossip/enabled") is True
+    assert _get(p, "transport/link/tx/lease") == 1500
+    with pytest.raises(ValueError, match="bad Zenoh endpoint"):
+        peer_config(["tcp/127.0.0.1:25001"], listen="127.0.0.1:0")
+    with pytest.raises(ValueError, match="needs at least one"):
+        peer_config([])
