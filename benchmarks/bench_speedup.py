@@ -11,6 +11,10 @@ JSON with
 - CPU seconds and RSS per process type (sitl, autopilot, launcher = this process: router, master,
   ground station), read from /proc/<pid>/stat and /proc/<pid>/status when the clock starts and
   just before the swarm stops (flight = the difference; start-up = imports, numba cache, links);
+- the machine's CPU over the flight (/proc/stat): busy, idle, the swarm's own and other = what
+  else ran meanwhile. Another busy process does not only take cores: the swarm's own CPU per
+  tick was seen up to 30 % higher in such runs, so a run with other_s well above zero is no
+  figure;
 - whether the scenario passed (a fast but failed flight is no result);
 - with ``--profile DIR``: every child runs under cProfile (AIRSHIP_PROFILE_DIR) and the top
   functions by own time per process type are added. Profiling slows the run; its speed-up is
@@ -40,6 +44,8 @@ from swarm_bench_util import (
     load,
     lockstep_stats,
     machine,
+    machine_cpu_s,
+    machine_share,
     per_kind,
     sample_swarm,
 )
@@ -123,8 +129,10 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
         swarm.start(hold_at_s=0.0)
         wall_started = time.monotonic()
         started = sample_swarm(swarm)
+        machine0 = machine_cpu_s()
         result = fly(swarm)
         samples = sample_swarm(swarm)
+        machine1 = machine_cpu_s()
         assert swarm.master is not None
         stats = lockstep_stats(swarm.master)
         clock_wall_s = stats["wall_time_s"]
@@ -155,6 +163,8 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
             k: round(1e3 * v["cpu_s_mean"] / max(1, stats["ticks"]), 3) for k, v in cpu.items()
         },
         "cpu_start_up_per_process_type": per_kind(started, wall_started - wall0),
+        "machine_cpu_during_flight": machine_share(
+            machine0, machine1, sum(v["cpu_s_total"] for v in cpu.values())),
         "load_avg_before": [round(x, 2) for x in load_before],
         "load_avg_after": [round(x, 2) for x in os.getloadavg()],
     }

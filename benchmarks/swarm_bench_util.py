@@ -83,6 +83,26 @@ def read_proc(pid: int) -> ProcSample | None:
     return ProcSample(pid, cpu, rss_kb / 1024.0, pss_kb / 1024.0, _threads(pid))
 
 
+def machine_cpu_s() -> tuple[float, float]:
+    """(busy, idle) CPU seconds of the whole machine since boot, summed over its cores, from the
+    first line of /proc/stat (busy = user + nice + system + irq + softirq + steal; idle = idle +
+    iowait). The difference of two readings minus a swarm's own CPU is what else ran meanwhile."""
+    f = [int(x) for x in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
+    user, nice, system, idle, iowait, irq, softirq, steal = (f + [0] * 8)[:8]
+    return (user + nice + system + irq + softirq + steal) / CLK_TCK, (idle + iowait) / CLK_TCK
+
+
+def machine_share(before: tuple[float, float], after: tuple[float, float], swarm_cpu_s: float) -> dict:
+    """CPU seconds of the machine between two `machine_cpu_s` readings: busy, idle, the swarm's
+    own (sum over its processes), other = busy - swarm (anything else that ran: a benchmark is
+    only as good as this is small) and busy_fraction = busy / (busy + idle), how much of the
+    machine's cores the run kept busy."""
+    busy, idle = after[0] - before[0], after[1] - before[1]
+    return {"busy_s": round(busy, 2), "idle_s": round(idle, 2), "swarm_s": round(swarm_cpu_s, 2),
+            "other_s": round(max(0.0, busy - swarm_cpu_s), 2),
+            "busy_fraction": round(busy / (busy + idle), 3) if busy + idle > 0 else 0.0}
+
+
 def _threads(pid: int) -> dict[str, float]:
     """CPU seconds per thread name (digits folded: zenoh's rx-0, rx-1 -> rx-*; the Python main
     thread and threads it started are named "python" or by their thread name)."""

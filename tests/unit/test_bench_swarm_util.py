@@ -70,3 +70,15 @@ def test_latency_pairs_a_leader_sample_with_the_tick_of_the_state_it_carries() -
                                   100, lag_ticks=0)
     assert info["own_after_leader"] == [pytest.approx(0.3)]
     assert info["setpoint_after_own"] == [pytest.approx(0.2)]
+
+
+def test_machine_cpu_counts_this_process_work_as_busy_and_splits_off_the_swarm() -> None:
+    before = util.machine_cpu_s()
+    t_end = os.times().elapsed + 0.3
+    while os.times().elapsed < t_end:   # 0.3 s of CPU work of this process
+        pass
+    after = util.machine_cpu_s()
+    assert after[0] - before[0] >= 0.2 and after[1] >= before[1]
+    share = util.machine_share((10.0, 5.0), (14.0, 6.0), swarm_cpu_s=3.0)
+    assert share == {"busy_s": 4.0, "idle_s": 1.0, "swarm_s": 3.0, "other_s": 1.0, "busy_fraction": 0.8}
+    assert util.machine_share((10.0, 5.0), (12.0, 6.0), swarm_cpu_s=2.5)["other_s"] == 0.0
