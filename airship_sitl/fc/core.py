@@ -1041,10 +1041,9 @@ class FlightController:
     def _build(self, msgid: int, frame: Optional[tm.TelemetryFrame]):
         if msgid == tm.ID["MISSION_CURRENT"]:
             seq = self.sequencer
-            return mav.MAVLink_mission_current_message(
-                seq.current, seq.total, seq.state, 1 if self.mode is FlightMode.MISSION else 0)
+            return tm.mission_current(seq.current, seq.total, seq.state, 1 if self.mode is FlightMode.MISSION else 0)
         assert frame is not None
-        return tm.build(msgid, frame)
+        return tm.pack(msgid, frame)
 
     def _heartbeat_msg(self):
         if self.failsafe:

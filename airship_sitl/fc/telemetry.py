@@ -19,6 +19,7 @@ from typing import Callable, Optional
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from airship_sitl.fc.fastpack import PackedMessage, WireFormat
 from airship_sitl.fc.geo import GeoPoint
 from airship_sitl.vehicle_api import VehicleState
 
@@ -199,97 +200,158 @@ def _i16(x: float) -> int:
     return int(max(-32768, min(32767, round(x))))
 
 
-def build(msgid: int, f: TelemetryFrame):
-    """The message `msgid` for frame `f`, or None if this vehicle does not produce it now."""
+def _global_position_int(f: TelemetryFrame) -> tuple:
     s = f.state
-    if msgid == ID["GLOBAL_POSITION_INT"]:
-        hdg = math.degrees(s.rpy_rad[2]) % 360.0
-        return M.MAVLink_global_position_int_message(
-            f.time_boot_ms, _i32(f.geo.lat_deg * 1e7), _i32(f.geo.lon_deg * 1e7),
-            _i32(f.geo.alt_m * 1000.0), _i32((f.geo.alt_m - f.home.alt_m) * 1000.0),
-            _i16(s.v_ned_mps[0] * 100.0), _i16(s.v_ned_mps[1] * 100.0), _i16(s.v_ned_mps[2] * 100.0),
-            int(round(hdg * 100.0)) % 36000,
-        )
-    if msgid == ID["LOCAL_POSITION_NED"]:
-        p, v = s.p_ned_m, s.v_ned_mps
-        return M.MAVLink_local_position_ned_message(
-            f.time_boot_ms, float(p[0]), float(p[1]), float(p[2]), float(v[0]), float(v[1]), float(v[2]))
-    if msgid == ID["ATTITUDE"]:
-        r, w = s.rpy_rad, s.omega_body_radps
-        return M.MAVLink_attitude_message(
-            f.time_boot_ms, float(r[0]), float(r[1]), float(r[2]), float(w[0]), float(w[1]), float(w[2]))
-    if msgid == ID["ATTITUDE_QUATERNION"]:
-        q, w = s.q_ned_body, s.omega_body_radps
-        return M.MAVLink_attitude_quaternion_message(
-            f.time_boot_ms, float(q[0]), float(q[1]), float(q[2]), float(q[3]),
+    hdg = math.degrees(s.rpy_rad[2]) % 360.0
+    return (
+        f.time_boot_ms, _i32(f.geo.lat_deg * 1e7), _i32(f.geo.lon_deg * 1e7),
+        _i32(f.geo.alt_m * 1000.0), _i32((f.geo.alt_m - f.home.alt_m) * 1000.0),
+        _i16(s.v_ned_mps[0] * 100.0), _i16(s.v_ned_mps[1] * 100.0), _i16(s.v_ned_mps[2] * 100.0),
+        int(round(hdg * 100.0)) % 36000,
+    )
+
+
+def _local_position_ned(f: TelemetryFrame) -> tuple:
+    p, v = f.state.p_ned_m, f.state.v_ned_mps
+    return (f.time_boot_ms, float(p[0]), float(p[1]), float(p[2]), float(v[0]), float(v[1]), float(v[2]))
+
+
+def _attitude(f: TelemetryFrame) -> tuple:
+    r, w = f.state.rpy_rad, f.state.omega_body_radps
+    return (f.time_boot_ms, float(r[0]), float(r[1]), float(r[2]), float(w[0]), float(w[1]), float(w[2]))
+
+
+def _attitude_quaternion(f: TelemetryFrame) -> tuple:
+    q, w = f.state.q_ned_body, f.state.omega_body_radps
+    return (f.time_boot_ms, float(q[0]), float(q[1]), float(q[2]), float(q[3]),
             float(w[0]), float(w[1]), float(w[2]), [1.0, 0.0, 0.0, 0.0])
-    if msgid == ID["GPS_RAW_INT"]:
-        gs = s.ground_speed_mps
-        cog = (math.degrees(math.atan2(s.v_ned_mps[1], s.v_ned_mps[0])) % 360.0) if gs > 0.1 else 0.0
-        return M.MAVLink_gps_raw_int_message(
-            f.time_usec, M.GPS_FIX_TYPE_3D_FIX, _i32(f.geo.lat_deg * 1e7), _i32(f.geo.lon_deg * 1e7),
-            _i32(f.geo.alt_m * 1000.0), 80, 120, int(min(65534, gs * 100.0)),
-            int(round(cog * 100.0)) % 36000, 14, _i32(f.geo.alt_m * 1000.0), 500, 800, 100, 0, 0)
-    if msgid == ID["VFR_HUD"]:
-        hdg = int(round(math.degrees(s.rpy_rad[2]))) % 360
-        return M.MAVLink_vfr_hud_message(
-            float(s.airspeed_mps), float(s.ground_speed_mps), hdg,
-            int(round(100.0 * max(0.0, min(1.0, f.thrust_fraction)))), float(f.geo.alt_m),
-            float(-s.v_ned_mps[2]))
-    if msgid == ID["SYS_STATUS"]:
-        # errors_comm: every dropped frame; errors_count1..4: bad CRC, malformed, signature
-        # (bad or missing), unknown message id (uint16 fields, saturating)
-        e = f.comm_errors
-        c = [min(65535, int(e.get(k, 0))) for k in ("rx_bad_crc", "rx_malformed", "rx_signature", "rx_unknown_msgid")]
-        return M.MAVLink_sys_status_message(
-            SENSORS, SENSORS, f.sensors or SENSORS, 100, int(f.battery_v * 1000.0),
-            int(round(f.battery_a * 100.0)), f.battery_pct, 0, min(65535, sum(c)), c[0], c[1], c[2], c[3], 0, 0, 0)
-    if msgid == ID["BATTERY_STATUS"]:
-        cells_mv = int(round(f.battery_v * 1000.0 / 4.0))
-        volts = [cells_mv] * 4 + [65535] * 6
-        return M.MAVLink_battery_status_message(
-            0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, volts,
-            int(round(f.battery_a * 100.0)), int(round(f.battery_mah)), -1, f.battery_pct, 0,
-            M.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0], 0, 0)
-    if msgid == ID["EXTENDED_SYS_STATE"]:
-        return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, f.landed_state)
-    if msgid == ID["MISSION_CURRENT"]:
-        return M.MAVLink_mission_current_message(f.mission_seq, f.mission_total, f.mission_state, f.mission_mode)
-    if msgid == ID["SYSTEM_TIME"]:
-        return M.MAVLink_system_time_message(int(f.unix_epoch_s * 1e6), f.time_boot_ms)
-    if msgid == ID["HOME_POSITION"]:
-        h, hn = f.home, f.home_ned
-        return M.MAVLink_home_position_message(
-            _i32(h.lat_deg * 1e7), _i32(h.lon_deg * 1e7), _i32(h.alt_m * 1000.0),
-            float(hn[0]), float(hn[1]), float(hn[2]), [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, f.time_usec)
-    if msgid == ID["POSITION_TARGET_LOCAL_NED"]:
-        if f.target_ned is None and f.target_vel_ned is None:
-            return None
-        mask = 0x1C0  # accelerations ignored; yaw (bit 10) and yaw rate (bit 11) below
-        x = y = z = vx = vy = vz = 0.0
-        if f.target_ned is None:
-            mask |= 0b111
-        else:
-            x, y, z = f.target_ned
-        if f.target_vel_ned is None:
-            mask |= 0b111000
-        else:
-            vx, vy, vz = f.target_vel_ned
-        yaw = 0.0
-        if f.target_yaw_rad is None:
-            mask |= 1 << 10
-        else:
-            yaw = f.target_yaw_rad
-        mask |= 1 << 11
-        return M.MAVLink_position_target_local_ned_message(
-            f.time_boot_ms, M.MAV_FRAME_LOCAL_NED, mask, x, y, z, vx, vy, vz, 0.0, 0.0, 0.0, yaw, 0.0)
+
+
+def _gps_raw_int(f: TelemetryFrame) -> tuple:
+    s = f.state
+    gs = s.ground_speed_mps
+    cog = (math.degrees(math.atan2(s.v_ned_mps[1], s.v_ned_mps[0])) % 360.0) if gs > 0.1 else 0.0
+    return (
+        f.time_usec, M.GPS_FIX_TYPE_3D_FIX, _i32(f.geo.lat_deg * 1e7), _i32(f.geo.lon_deg * 1e7),
+        _i32(f.geo.alt_m * 1000.0), 80, 120, int(min(65534, gs * 100.0)),
+        int(round(cog * 100.0)) % 36000, 14, _i32(f.geo.alt_m * 1000.0), 500, 800, 100, 0, 0)
+
+
+def _vfr_hud(f: TelemetryFrame) -> tuple:
+    s = f.state
+    hdg = int(round(math.degrees(s.rpy_rad[2]))) % 360
+    return (
+        float(s.airspeed_mps), float(s.ground_speed_mps), hdg,
+        int(round(100.0 * max(0.0, min(1.0, f.thrust_fraction)))), float(f.geo.alt_m),
+        float(-s.v_ned_mps[2]))
+
+
+def _sys_status(f: TelemetryFrame) -> tuple:
+    # errors_comm: every dropped frame; errors_count1..4: bad CRC, malformed, signature
+    # (bad or missing), unknown message id (uint16 fields, saturating)
+    e = f.comm_errors
+    c = [min(65535, int(e.get(k, 0))) for k in ("rx_bad_crc", "rx_malformed", "rx_signature", "rx_unknown_msgid")]
+    return (
+        SENSORS, SENSORS, f.sensors or SENSORS, 100, int(f.battery_v * 1000.0),
+        int(round(f.battery_a * 100.0)), f.battery_pct, 0, min(65535, sum(c)), c[0], c[1], c[2], c[3], 0, 0, 0)
+
+
+def _battery_status(f: TelemetryFrame) -> tuple:
+    cells_mv = int(round(f.battery_v * 1000.0 / 4.0))
+    volts = [cells_mv] * 4 + [65535] * 6
+    return (
+        0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, volts,
+        int(round(f.battery_a * 100.0)), int(round(f.battery_mah)), -1, f.battery_pct, 0,
+        M.MAV_BATTERY_CHARGE_STATE_OK, [0, 0, 0, 0], 0, 0)
+
+
+def _extended_sys_state(f: TelemetryFrame) -> tuple:
+    return (M.MAV_VTOL_STATE_UNDEFINED, f.landed_state)
+
+
+def _mission_current(f: TelemetryFrame) -> tuple:
+    return (f.mission_seq, f.mission_total, f.mission_state, f.mission_mode)
+
+
+def _system_time(f: TelemetryFrame) -> tuple:
+    return (int(f.unix_epoch_s * 1e6), f.time_boot_ms)
+
+
+def _home_position(f: TelemetryFrame) -> tuple:
+    h, hn = f.home, f.home_ned
+    return (
+        _i32(h.lat_deg * 1e7), _i32(h.lon_deg * 1e7), _i32(h.alt_m * 1000.0),
+        float(hn[0]), float(hn[1]), float(hn[2]), [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, f.time_usec)
+
+
+def _position_target_local_ned(f: TelemetryFrame) -> Optional[tuple]:
+    if f.target_ned is None and f.target_vel_ned is None:
+        return None
+    mask = 0x1C0  # accelerations ignored; yaw (bit 10) and yaw rate (bit 11) below
+    x = y = z = vx = vy = vz = 0.0
+    if f.target_ned is None:
+        mask |= 0b111
+    else:
+        x, y, z = f.target_ned
+    if f.target_vel_ned is None:
+        mask |= 0b111000
+    else:
+        vx, vy, vz = f.target_vel_ned
+    yaw = 0.0
+    if f.target_yaw_rad is None:
+        mask |= 1 << 10
+    else:
+        yaw = f.target_yaw_rad
+    mask |= 1 << 11
+    return (f.time_boot_ms, M.MAV_FRAME_LOCAL_NED, mask, x, y, z, vx, vy, vz, 0.0, 0.0, 0.0, yaw, 0.0)
+
+
+def _gps_global_origin(f: TelemetryFrame) -> tuple:
+    o = f.origin
+    return (_i32(o.lat_deg * 1e7), _i32(o.lon_deg * 1e7), _i32(o.alt_m * 1000.0), f.time_usec)
+
+
+# message id -> its field values (pymavlink constructor order) for a frame, None = not sent now
+_VALUES: dict[int, Callable[[TelemetryFrame], Optional[tuple]]] = {
+    ID["GLOBAL_POSITION_INT"]: _global_position_int,
+    ID["LOCAL_POSITION_NED"]: _local_position_ned,
+    ID["ATTITUDE"]: _attitude,
+    ID["ATTITUDE_QUATERNION"]: _attitude_quaternion,
+    ID["GPS_RAW_INT"]: _gps_raw_int,
+    ID["VFR_HUD"]: _vfr_hud,
+    ID["SYS_STATUS"]: _sys_status,
+    ID["BATTERY_STATUS"]: _battery_status,
+    ID["EXTENDED_SYS_STATE"]: _extended_sys_state,
+    ID["MISSION_CURRENT"]: _mission_current,
+    ID["SYSTEM_TIME"]: _system_time,
+    ID["HOME_POSITION"]: _home_position,
+    ID["POSITION_TARGET_LOCAL_NED"]: _position_target_local_ned,
+    ID["GPS_GLOBAL_ORIGIN"]: _gps_global_origin,
+}
+FORMATS: dict[int, WireFormat] = {i: WireFormat(M.mavlink_map[i]) for i in _VALUES}
+"""Wire format of every message built from a frame (all streamed ones but OBSTACLE_DISTANCE,
+which the obstacle sensor builds)."""
+
+
+def pack(msgid: int, f: TelemetryFrame):
+    """The message `msgid` for frame `f` (a PackedMessage; OBSTACLE_DISTANCE: the sensor's
+    pymavlink message), or None if this vehicle does not produce it now."""
     if msgid == ID["OBSTACLE_DISTANCE"]:
         return f.obstacle
-    if msgid == ID["GPS_GLOBAL_ORIGIN"]:
-        o = f.origin
-        return M.MAVLink_gps_global_origin_message(
-            _i32(o.lat_deg * 1e7), _i32(o.lon_deg * 1e7), _i32(o.alt_m * 1000.0), f.time_usec)
-    return None
+    values = _VALUES.get(msgid)
+    v = values(f) if values is not None else None
+    return None if v is None else FORMATS[msgid].message(v)
+
+
+def build(msgid: int, f: TelemetryFrame):
+    """The pymavlink message `msgid` for frame `f`, or None if this vehicle does not produce it now."""
+    m = pack(msgid, f)
+    return m.mavlink if isinstance(m, PackedMessage) else m
+
+
+def mission_current(seq: int, total: int, state: int, mode: int) -> PackedMessage:
+    """MISSION_CURRENT (seq, total items, MISSION_STATE, mission mode 1 = running the mission)."""
+    return FORMATS[ID["MISSION_CURRENT"]].message((seq, total, state, mode))
 
 
 def euler_rates_from_body_rates(rpy_rad: np.ndarray, omega_body_radps: np.ndarray) -> np.ndarray:

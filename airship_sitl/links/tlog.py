@@ -23,11 +23,17 @@ class TlogWriter:
         self.frames = 0
 
     def write(self, frame: bytes, t_unix_s: Optional[float] = None) -> None:
-        if self._f is None:
+        self.write_many([frame], t_unix_s)
+
+    def write_many(self, frames: list[bytes], t_unix_s: Optional[float] = None) -> None:
+        """Records of `frames`, all stamped with wall time `t_unix_s` (s; None = now), in one
+        file write."""
+        if self._f is None or not frames:
             return
         t = time.time() if t_unix_s is None else t_unix_s
-        self._f.write(_TS.pack(int(t * 1e6) & ~3) + frame)  # low 2 bits: link number 0
-        self.frames += 1
+        stamp = _TS.pack(int(t * 1e6) & ~3)
+        self._f.write(stamp + stamp.join(frames))  # low 2 bits of the stamp: link number 0
+        self.frames += len(frames)
         now = time.monotonic()
         if now - self._last_flush >= self._flush_s:
             self._f.flush()

@@ -38,6 +38,7 @@ from typing import Any, Optional, Sequence
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from airship_sitl.fc.fastpack import PackedMessage
 from airship_sitl.links.tlog import TlogWriter
 
 try:
@@ -165,27 +166,48 @@ class MavlinkCodec:
                t_unix_s: Optional[float] = None) -> bytes:
         """One frame of `msg` with this link's next sequence number (and signature, with a key).
 
-        `payloads` (id(msg) -> (msgid, crc_extra, payload)) is shared by the links of one flush:
-        the message's payload is packed once and only the header and CRC are made per link,
-        byte for byte what pymavlink's `pack` gives. It must not outlive the flush's messages."""
-        key = id(msg)
-        cached = None if payloads is None or self.signing else payloads.get(key)
-        if cached is None:
-            buf = bytes(msg.pack(self.mav))
-            if payloads is not None and not self.signing and buf[0] == mav.PROTOCOL_MARKER_V2:
-                payloads[key] = (msg.get_msgId(), msg.crc_extra, buf[10:-2])
-        else:
-            msgid, crc_extra, payload = cached
-            m = self.mav
-            hdr = _HDR_V2.pack(253, len(payload), 0, 0, m.seq, m.srcSystem, m.srcComponent,
-                               msgid & 0xFFFF, msgid >> 16)
-            body = hdr + payload
-            buf = body + _CRC.pack(_x25(body[1:] + bytes((crc_extra,))))
-        self.mav.seq = (self.mav.seq + 1) % 256
-        self.counters.tx_frames += 1
+        A `PackedMessage` (unsigned link) is framed from its payload. `payloads`
+        (id(msg) -> (msgid, crc_extra, payload)) is shared by the links of one flush: another
+        message's payload is packed once and only the header and CRC are made per link, byte
+        for byte what pymavlink's `pack` gives. It must not outlive the flush's messages."""
+        buf = self._frame(msg, payloads)
         if self.tlog is not None:
             self.tlog.write(buf, t_unix_s)
         return buf
+
+    def encode_batch(self, msgs: Sequence[Any], payloads: Optional[dict] = None,
+                     t_unix_s: Optional[float] = None) -> list[bytes]:
+        """`encode` of each of `msgs`, in order; the frames go to the .tlog in one write."""
+        frames = [self._frame(m, payloads) for m in msgs]
+        if self.tlog is not None:
+            self.tlog.write_many(frames, t_unix_s)
+        return frames
+
+    def _frame(self, msg: Any, payloads: Optional[dict[int, tuple[int, int, bytes]]]) -> bytes:
+        m = self.mav
+        if type(msg) is PackedMessage and not self.signing:
+            fmt = msg.fmt
+            buf = self._v2(fmt.msgid, fmt.crc_extra, msg.payload)
+        else:
+            key = id(msg)
+            cached = None if payloads is None or self.signing else payloads.get(key)
+            if cached is None:
+                buf = bytes(msg.pack(m))
+                if payloads is not None and not self.signing and buf[0] == mav.PROTOCOL_MARKER_V2:
+                    payloads[key] = (msg.get_msgId(), msg.crc_extra, buf[10:-2])
+            else:
+                buf = self._v2(*cached)
+        m.seq = (m.seq + 1) % 256
+        self.counters.tx_frames += 1
+        return buf
+
+    def _v2(self, msgid: int, crc_extra: int, payload: bytes) -> bytes:
+        """Unsigned MAVLink 2 frame of a packed payload with this link's header."""
+        m = self.mav
+        hdr = _HDR_V2.pack(253, len(payload), 0, 0, m.seq, m.srcSystem, m.srcComponent,
+                           msgid & 0xFFFF, msgid >> 16)
+        body = hdr + payload
+        return body + _CRC.pack(_x25(body[1:] + bytes((crc_extra,))))
 
 
 @dataclass
@@ -281,12 +303,10 @@ class UdpLink:
         if not msgs:
             return
         t = time.time() if self.codec.tlog is not None else None
-        enc = self.codec.encode
         grams: list[bytes] = []
         cur: list[bytes] = []
         size = 0
-        for m in msgs:
-            f = enc(m, payloads, t)
+        for f in self.codec.encode_batch(msgs, payloads, t):
             if cur and size + len(f) > MAX_DATAGRAM_BYTES:
                 grams.append(b"".join(cur))
                 cur, size = [], 0
