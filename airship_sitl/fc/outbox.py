@@ -4,16 +4,15 @@ link by name or to every link (None). The runner drains it onto sockets; tests r
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any, NamedTuple, Optional
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
 
-@dataclass(frozen=True)
-class Outgoing:
+class Outgoing(NamedTuple):
+    # a tuple, not a dataclass: one per message and link, made every tick
     link: Optional[str]   # link name, or None = every link
-    msg: Any              # a pymavlink MAVLink_message
+    msg: Any              # a pymavlink MAVLink_message or a fastpack.PackedMessage
 
 
 class Outbox:
