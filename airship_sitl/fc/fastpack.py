@@ -73,6 +73,8 @@ class PackedMessage:
         return self.mavlink.pack(mav, force_mavlink1=force_mavlink1)
 
     def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name == "_msg":  # copy/pickle probes; an unset slot
+            raise AttributeError(name)
         return getattr(self.mavlink, name)
 
     def __repr__(self) -> str:

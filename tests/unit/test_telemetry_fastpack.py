@@ -6,6 +6,7 @@ signed frame; the message reads like the pymavlink one."""
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from itertools import product
@@ -159,6 +160,12 @@ def test_a_packed_message_reads_like_its_pymavlink_message() -> None:
     assert m.to_dict() == tm.build(tm.ID["ATTITUDE_QUATERNION"], f).to_dict()
     assert str(m) == str(tm.build(tm.ID["ATTITUDE_QUATERNION"], f))
     assert tm.mission_current(2, 5, 3, 1).to_dict() == mav.MAVLink_mission_current_message(2, 5, 3, 1).to_dict()
+
+
+def test_a_packed_message_copies() -> None:
+    m = tm.mission_current(2, 5, 3, 1)
+    c = copy.copy(m)
+    assert c.payload == m.payload and c.seq == 2
 
 
 def test_char_fields_are_refused() -> None:
