@@ -311,7 +311,8 @@ def _gps_global_origin(f: TelemetryFrame) -> tuple:
     return (_i32(o.lat_deg * 1e7), _i32(o.lon_deg * 1e7), _i32(o.alt_m * 1000.0), f.time_usec)
 
 
-# message id -> its field values (pymavlink constructor order) for a frame, None = not sent now
+# message id -> its field values for a frame (pymavlink constructor order, in the MAVLink fields'
+# units: degE7, mm, cm/s, cdeg, ms / us of sim time), None = not sent now
 _VALUES: dict[int, Callable[[TelemetryFrame], Optional[tuple]]] = {
     ID["GLOBAL_POSITION_INT"]: _global_position_int,
     ID["LOCAL_POSITION_NED"]: _local_position_ned,
