@@ -15,6 +15,8 @@ JSON with
   else ran meanwhile. Another busy process does not only take cores: the swarm's own CPU per
   tick was seen up to 30 % higher in such runs, so a run with other_s well above zero is no
   figure;
+- the machine's speed for Python before and after (swarm_bench_util.python_speed_ms, ms of a
+  fixed workload, lower is faster): the same code's speed-up follows it;
 - whether the scenario passed (a fast but failed flight is no result);
 - with ``--profile DIR``: every child runs under cProfile (AIRSHIP_PROFILE_DIR) and the top
   functions by own time per process type are added. Profiling slows the run; its speed-up is
@@ -46,6 +48,7 @@ from swarm_bench_util import (
     machine,
     machine_cpu_s,
     machine_share,
+    python_speed_ms,
     per_kind,
     sample_swarm,
 )
@@ -123,6 +126,7 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
     for old in tlogs.glob("*.tlog"):
         old.unlink()
     load_before = os.getloadavg()
+    speed_before = python_speed_ms()
     wall0 = time.monotonic()
     opts = SwarmOptions(speedup=None, run_dir=out_dir, tlog_dir=tlogs, port_offset=port_offset)
     with Swarm(sc, opts) as swarm:
@@ -165,6 +169,7 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
         "cpu_start_up_per_process_type": per_kind(started, wall_started - wall0),
         "machine_cpu_during_flight": machine_share(
             machine0, machine1, sum(v["cpu_s_total"] for v in cpu.values())),
+        "python_speed_ms_before_after": [speed_before, python_speed_ms()],
         "load_avg_before": [round(x, 2) for x in load_before],
         "load_avg_after": [round(x, 2) for x in os.getloadavg()],
     }

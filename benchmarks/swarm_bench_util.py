@@ -7,6 +7,7 @@ Nothing here changes how the swarm runs; it only reads /proc and the launcher's 
 
 from __future__ import annotations
 
+import math
 import os
 import platform
 import re
@@ -90,6 +91,21 @@ def machine_cpu_s() -> tuple[float, float]:
     f = [int(x) for x in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
     user, nice, system, idle, iowait, irq, softirq, steal = (f + [0] * 8)[:8]
     return (user + nice + system + irq + softirq + steal) / CLK_TCK, (idle + iowait) / CLK_TCK
+
+
+def python_speed_ms(rounds: int = 5) -> float:
+    """The machine's speed for this interpreter right now: best of `rounds` timings (ms) of one
+    fixed pure-Python workload on one core. On this shared host it moves by tens of percent
+    within minutes; a benchmark figure next to it can be compared with one taken at another
+    speed (lower is faster)."""
+    best = math.inf
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        acc = 0
+        for i in range(200_000):
+            acc += i * i % 7
+        best = min(best, time.perf_counter() - t0)
+    return round(1e3 * best, 2)
 
 
 def machine_share(before: tuple[float, float], after: tuple[float, float], swarm_cpu_s: float) -> dict:

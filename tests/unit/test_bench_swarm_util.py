@@ -82,3 +82,8 @@ def test_machine_cpu_counts_this_process_work_as_busy_and_splits_off_the_swarm()
     share = util.machine_share((10.0, 5.0), (14.0, 6.0), swarm_cpu_s=3.0)
     assert share == {"busy_s": 4.0, "idle_s": 1.0, "swarm_s": 3.0, "other_s": 1.0, "busy_fraction": 0.8}
     assert util.machine_share((10.0, 5.0), (12.0, 6.0), swarm_cpu_s=2.5)["other_s"] == 0.0
+
+
+def test_python_speed_is_a_positive_time_of_the_fixed_workload() -> None:
+    ms = util.python_speed_ms(rounds=2)
+    assert 0.1 < ms < 5_000.0
