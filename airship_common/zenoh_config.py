@@ -127,7 +127,7 @@ class BusConfig(BaseModel):
         """Endpoints a client on this host connects to."""
         if self.connect is not None:
             return list(self.connect)
-        return [_loopback_of(e) for e in self.listen]
+        return [loopback_of(e) for e in self.listen]
 
     def router_zenoh_config(self) -> zenoh.Config:
         """The zenoh.Config of this host's router."""
@@ -149,7 +149,8 @@ class BusConfig(BaseModel):
         )
 
 
-def _loopback_of(endpoint: str) -> str:
+def loopback_of(endpoint: str) -> str:
+    """Where a process on this host reaches a listen endpoint: 0.0.0.0 / [::] -> 127.0.0.1."""
     proto, rest = endpoint.split("/", 1)
     host, port = rest.rsplit(":", 1)
     if host in ("0.0.0.0", "[::]"):

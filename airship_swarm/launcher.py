@@ -23,13 +23,15 @@ from pathlib import Path
 from typing import Optional
 
 import yaml
+import zenoh
 
 from airship_common.bus import SwarmBus
 from airship_common.lockstep import LockstepError, LockstepMaster
-from airship_common.zenoh_config import LEASE_ENV, open_router, router_config
+from airship_common.zenoh_config import LEASE_ENV, loopback_of, open_router, router_config
 from airship_sitl.links.ports import default_ports
-from airship_swarm.scenario import Scenario
+from airship_swarm.scenario import Scenario, ScenarioError
 from airship_swarm.world import WorldRelay
+from ground_station.mission_files import ConfigIssue
 
 log = logging.getLogger(__name__)
 
@@ -99,7 +101,17 @@ class Swarm:
         self._pause_at = float("inf")
         self.clock_error: Optional[BaseException] = None
         self.lost: list[tuple[str, int]] = []
-        self.endpoint = opts.router_endpoint or f"tcp/127.0.0.1:{free_tcp_port()}"
+        bus = scenario.bus
+        self.router_listen: list[str] = (
+            list(bus.router_listen) if bus is not None and bus.router_listen
+            else [opts.router_endpoint or f"tcp/127.0.0.1:{free_tcp_port()}"])
+        """Endpoints the launcher's router listens on (scenario bus.router_listen, else one
+        loopback port)."""
+        self.router_connect: list[str] = [*(bus.router_connect if bus is not None else []),
+                                          *opts.extra_router_connect]
+        """Other hosts' routers the launcher's router connects to (bus.router_connect)."""
+        self.endpoint = loopback_of(self.router_listen[0])
+        """Where this host's processes reach the router."""
         self.quantum_s = scenario.simulation.formation_period_s
 
     # -- lifecycle --------------------------------------------------------------------------
@@ -118,7 +130,7 @@ class Swarm:
             self._pause_at = float(hold_at_s)
         o.run_dir.mkdir(parents=True, exist_ok=True)
         (o.run_dir / "logs").mkdir(exist_ok=True)
-        session = self._stack.enter_context(open_router(router_config(self.endpoint, lease_ms=self.scenario.lease_ms)))
+        session = self._stack.enter_context(open_router(self._router_config()))
         self.bus = SwarmBus(session, o.swarm_id)
         self._stack.callback(self.bus.close)
         self.world = WorldRelay(self.quantum_s)
@@ -148,6 +160,27 @@ class Swarm:
                     raise
         self._clock_thread = threading.Thread(target=self._run_clock, name="lockstep-master", daemon=True)
         self._clock_thread.start()
+
+    def _router_config(self):
+        """The router's zenoh.Config: the scenario's bus.config_file (user/password, TLS) if any,
+        with this swarm's listen and connect endpoints, lease and multicast off on top."""
+        bus = self.scenario.bus
+        conf = router_config(self.router_listen, connect_routers=self.router_connect,
+                             lease_ms=self.scenario.lease_ms)
+        if bus is None or bus.config_file is None:
+            return conf
+        try:
+            base = zenoh.Config.from_file(str(bus.config_file))
+        except zenoh.ZError as exc:
+            raise ScenarioError(self.scenario.source or "<scenario>", [ConfigIssue(
+                "bus.config_file", f"{bus.config_file} is not a Zenoh config: {exc}")]) from None
+        for key in ("mode", "listen", "connect", "scouting/multicast/enabled", "scouting/delay",
+                    "transport/link/tx/lease"):
+            try:
+                base.insert_json5(key, conf.get_json(key))
+            except zenoh.ZError:
+                continue  # not set by router_config (no connect without other routers)
+        return base
 
     def _sitl_argv(self, a, env_path: Path) -> list[str]:
         sc, o = self.scenario, self.opts
@@ -321,7 +354,7 @@ class Swarm:
                         "companion_url": f"udpin:127.0.0.1:{p.companion_remote}"})
         gcs = default_ports(self.scenario.airships[0].id, o.port_offset).gcs_remote
         return {"airships": out, "gcs_url": f"udpin:0.0.0.0:{gcs}", "zenoh_router": self.endpoint,
-                "swarm_id": o.swarm_id}
+                "zenoh_router_listen": self.router_listen, "swarm_id": o.swarm_id}
 
     def write_endpoints(self, path: Path) -> None:
         path.write_text(json.dumps(self.endpoints(), indent=2) + "\n")

@@ -320,8 +320,9 @@ class BusSpec(_Strict):
     formation_links: how the formation modules reach each other over Zenoh. "direct": as peers
         linked to each other (the router's gossip introduces them), one hop per leader sample;
         "router": as clients of the router, two hops; "auto" (default): direct for swarms of up
-        to MESH_MAX_AIRSHIPS airships, router for larger ones (a mesh of N peers has N(N-1)/2
-        links, each with its own keep-alives).
+        to MESH_MAX_AIRSHIPS airships on one host, router for larger ones (a mesh of N peers has
+        N(N-1)/2 links, each with its own keep-alives) and with router_connect (peers listen on
+        loopback, and a router does not forward between peers).
     """
 
     router_listen: list[str] = Field(default_factory=list)
@@ -329,6 +330,13 @@ class BusSpec(_Strict):
     config_file: Path | None = None
     lease_ms: int = Field(default=DEFAULT_LEASE_MS, ge=LEASE_MS_MIN, le=LEASE_MS_MAX)
     formation_links: Literal["auto", "direct", "router"] = "auto"
+
+    @model_validator(mode="after")
+    def _direct_links_stay_on_one_host(self) -> "BusSpec":
+        if self.formation_links == "direct" and self.router_connect:
+            raise ValueError("formation_links: direct links are loopback peers of one host's router; "
+                             "with router_connect (a swarm over several hosts) use router or auto")
+        return self
 
     @field_validator("router_listen", "router_connect")
     @classmethod
@@ -382,7 +390,8 @@ class Scenario(_Strict):
         """Whether the formation modules are Zenoh peers linked to each other (`bus.formation_links`)."""
         mode = self.bus.formation_links if self.bus is not None else "auto"
         if mode == "auto":
-            return len(self.airships) <= MESH_MAX_AIRSHIPS
+            multi_host = self.bus is not None and bool(self.bus.router_connect)
+            return len(self.airships) <= MESH_MAX_AIRSHIPS and not multi_host
         return mode == "direct"
 
     _source: Path | None = PrivateAttr(default=None)

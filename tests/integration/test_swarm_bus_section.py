@@ -1,0 +1,89 @@
+"""The scenario's bus section as the launcher applies it, with real Zenoh sessions on loopback:
+its router listens where bus.router_listen says, connects to the routers of bus.router_connect
+(the multi-host form, here two routers on one host), takes bus.config_file, and the formation
+modules of a multi-host swarm stay clients of it."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+import zenoh
+
+from airship_common.zenoh_config import client_config, free_tcp_port, open_router, router_config
+from airship_swarm.launcher import Swarm, SwarmOptions
+from airship_swarm.scenario import ScenarioError, load_scenario
+
+FIG7 = Path(__file__).resolve().parents[2] / "configs" / "scenarios" / "paper_fig7.yaml"
+
+
+def _scenario(tmp_path: Path, bus: dict):
+    d = yaml.safe_load(FIG7.read_text())
+    d["bus"] = bus
+    p = tmp_path / "sc.yaml"
+    p.write_text(yaml.safe_dump(d))
+    return p
+
+
+def _eventually(check, timeout_s: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if check():
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_the_launcher_router_listens_and_connects_where_the_bus_section_says(tmp_path) -> None:
+    here, other = free_tcp_port(), free_tcp_port()
+    sc = load_scenario(_scenario(tmp_path, {"router_listen": [f"tcp/0.0.0.0:{here}"],
+                                            "router_connect": [f"tcp/127.0.0.1:{other}"]}))
+    sw = Swarm(sc, SwarmOptions(run_dir=tmp_path))
+    assert sw.endpoint == f"tcp/127.0.0.1:{here}"       # this host's processes use loopback
+    assert sw.endpoints()["zenoh_router_listen"] == [f"tcp/0.0.0.0:{here}"]
+    assert not sc.formation_links_direct                  # peers would not reach the other host
+    assert "--peers" not in sw._autopilot_argv(sc.airships[0])
+    with open_router(router_config(f"tcp/127.0.0.1:{other}"), store=False) as remote, \
+            open_router(sw._router_config(), store=False) as launcher_router:
+        assert _eventually(lambda: len(remote.info.routers_zid()) == 1), "the routers never linked"
+        assert str(remote.info.routers_zid()[0]) == str(launcher_router.zid())
+        got: list[bytes] = []
+        with zenoh.open(client_config(f"tcp/127.0.0.1:{other}")) as far, \
+                zenoh.open(client_config(sw.endpoint)) as near:
+            sub = far.declare_subscriber("t/bus/x", lambda s: got.append(s.payload.to_bytes()))
+            assert _eventually(lambda: (near.put("t/bus/x", b"over two routers"), bool(got))[1])
+            sub.undeclare()
+        assert got[-1] == b"over two routers"
+
+
+def test_a_config_file_is_merged_under_the_swarm_endpoints(tmp_path) -> None:
+    here = free_tcp_port()
+    cfg = tmp_path / "router.json5"
+    cfg.write_text(json.dumps({"mode": "peer", "listen": {"endpoints": ["tcp/127.0.0.1:1"]},
+                               "queries_default_timeout": 4321}))
+    sc = load_scenario(_scenario(tmp_path, {"router_listen": [f"tcp/127.0.0.1:{here}"],
+                                            "config_file": str(cfg)}))
+    conf = Swarm(sc, SwarmOptions(run_dir=tmp_path))._router_config()
+    assert json.loads(conf.get_json("queries_default_timeout")) == 4321     # the file's
+    assert json.loads(conf.get_json("mode")) == "router"                    # the swarm's
+    assert json.loads(conf.get_json("listen/endpoints")) == [f"tcp/127.0.0.1:{here}"]
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
+
+
+def test_a_config_file_that_is_not_zenoh_json5_names_the_file_and_the_key(tmp_path) -> None:
+    cfg = tmp_path / "router.json5"
+    cfg.write_text("{ this is not json5")
+    sc = load_scenario(_scenario(tmp_path, {"config_file": str(cfg)}))
+    with pytest.raises(ScenarioError) as e:
+        Swarm(sc, SwarmOptions(run_dir=tmp_path))._router_config()
+    assert str(cfg) in str(e.value) and "bus.config_file" in str(e.value)
+
+
+def test_direct_formation_links_across_hosts_are_refused_naming_the_key(tmp_path) -> None:
+    p = _scenario(tmp_path, {"router_connect": ["tcp/10.0.0.2:7447"], "formation_links": "direct"})
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(p)
+    assert str(p) in str(e.value) and "formation_links" in str(e.value)
