@@ -278,6 +278,9 @@ def test_missions_round_trip_start_shows_progress_and_rtl_reaches_every_airship(
     assert "MISSION" in lead and "yes" in lead
 
     # RTL for all: every vehicle's own HEARTBEAT shows RTL (PX4 custom_mode main 4, sub 5).
+    # The clock is held from here: at full speed the few wall seconds of the commands below are
+    # minutes of sim time, enough for the lead to get home and land (RTL's end) before the check.
+    f.run_until(f.t_s)
     p = gcs(ep, "rtl")
     assert p.returncode == 0, p.stderr
     assert (
