@@ -3,9 +3,10 @@
 The embedded default (one host) is a Python session in ROUTER mode listening on a loopback TCP
 endpoint, hosted by the launcher; the airship processes and the ground station open CLIENT
 sessions connected to it, or (formation modules of small swarms) PEER sessions connected to it
-that link to each other directly (`peer_config`, `wait_for_peers`; docs/transport.md). Multicast scouting is always off: its default interface choice is the
-host NIC, not loopback, and peers behind a router do not see each other's data without gossip
-(notes/zenoh.md, sections 2.2 and 2.3). Across hosts, each host's router also connects to the
+that link to each other directly (`peer_config`, `wait_for_peers`; docs/transport.md).
+Multicast scouting is always off: its default interface choice is the host NIC, not loopback,
+and peers behind a router do not see each other's data without gossip (notes/zenoh.md,
+sections 2.2 and 2.3). Across hosts, each host's router also connects to the
 other hosts' routers, optionally authenticated with user/password (notes/zenoh.md, section 6).
 
 Nothing in here fork()s: processes that use these sessions must be started with subprocess or

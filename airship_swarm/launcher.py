@@ -161,9 +161,11 @@ class Swarm:
         self._clock_thread = threading.Thread(target=self._run_clock, name="lockstep-master", daemon=True)
         self._clock_thread.start()
 
-    def _router_config(self):
-        """The router's zenoh.Config: the scenario's bus.config_file (user/password, TLS) if any,
-        with this swarm's listen and connect endpoints, lease and multicast off on top."""
+    def _router_config(self) -> zenoh.Config:
+        """The router's zenoh.Config: the scenario's bus.config_file if any, with this swarm's
+        mode, listen and connect endpoints, lease and scouting written over it (settings every
+        session must match, such as user/password or TLS, would lock out the children:
+        docs/scenarios.md, bus)."""
         bus = self.scenario.bus
         conf = router_config(self.router_listen, connect_routers=self.router_connect,
                              lease_ms=self.scenario.lease_ms)
