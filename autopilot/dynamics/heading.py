@@ -208,6 +208,13 @@ def anticipated_geometry(
     return math.atan2(de, dn), math.hypot(dn, de)
 
 
+def place_offset(psi_j: float, l_d_m: float, dgamma_d: float) -> tuple[float, float]:
+    """(north, east) (m) from the leader to the follower's formation place (Sec. 3, Fig. 5):
+    d = -l_d (cos(psi_j - dgamma_d), sin(psi_j - dgamma_d)); from the place the follower sees its
+    leader at gamma_i = psi_j - dgamma_d, l_d away."""
+    return -l_d_m * math.cos(psi_j - dgamma_d), -l_d_m * math.sin(psi_j - dgamma_d)
+
+
 def place_heading_offset(
     psi_j: float,
     v_j_ned_mps: tuple[float, ...],
@@ -239,8 +246,7 @@ def place_heading_offset(
     removes the pursuit lag r_j l_d / (2 v_j) of eq. 17 in turns, and with W the bias of turning
     in wind (heading delta off its leader, the follower drifts differently). W = 0 when no wind
     estimate is known. Faded out below |v_j - W| = 0.5 m/s, where that course means nothing."""
-    dn = -l_d_m * math.cos(psi_j - dgamma_d)
-    de = -l_d_m * math.sin(psi_j - dgamma_d)
+    dn, de = place_offset(psi_j, l_d_m, dgamma_d)
     w_n, w_e = (0.0, 0.0) if wind_ne_mps is None else wind_ne_mps
     an = v_j_ned_mps[0] - w_n
     ae = v_j_ned_mps[1] - w_e
@@ -413,13 +419,10 @@ def oblique_relaxation_rate(
 def formation_place(
     p_j_ned_m: tuple[float, ...], psi_j: float, l_d_m: float, dgamma_d: float
 ) -> tuple[float, float]:
-    """(north, east) (m) of a follower's formation place (Sec. 3, Fig. 5; section 1 of
-    docs/attractor_dynamics.md): p_j - l_d (cos(psi_j - dgamma_d), sin(psi_j - dgamma_d)), where
-    the follower sees its leader at gamma_i = psi_j - dgamma_d from l_d away."""
-    return (
-        p_j_ned_m[0] - l_d_m * math.cos(psi_j - dgamma_d),
-        p_j_ned_m[1] - l_d_m * math.sin(psi_j - dgamma_d),
-    )
+    """(north, east) (m) of a follower's formation place: its leader's position p_j plus
+    place_offset (section 1 of docs/attractor_dynamics.md)."""
+    dn, de = place_offset(psi_j, l_d_m, dgamma_d)
+    return p_j_ned_m[0] + dn, p_j_ned_m[1] + de
 
 
 def pass_side_weight(
