@@ -296,7 +296,7 @@ class FlightController:
         for link, due in dues:
             for msgid in due:
                 if msgid not in built:
-                    built[msgid] = self._build(msgid, frame)
+                    built[msgid] = tm.pack(msgid, frame)
                 msg = built[msgid]
                 if msg is not None:
                     self.outbox.send(link, msg)
@@ -547,7 +547,14 @@ class FlightController:
                 self._disarm("landed")
 
     def _send_mission_current(self) -> None:
-        self.outbox.send(None, self._build(tm.ID["MISSION_CURRENT"], None))
+        """MISSION_CURRENT now, outside the streams (the mission's item or state changed)."""
+        seq = self.sequencer
+        self.outbox.send(None, tm.mission_current(seq.current, seq.total, seq.state, self._mission_mode))
+
+    @property
+    def _mission_mode(self) -> int:
+        """MISSION_CURRENT.mission_mode: 1 while the vehicle flies its mission."""
+        return 1 if self.mode is FlightMode.MISSION else 0
 
     def _battery(self, s: VehicleState, dt: float) -> None:
         a = s.actuators
@@ -810,7 +817,7 @@ class FlightController:
                 raise Denied(Reason.OUT_OF_RANGE, "set home: farther than ASH_MAX_DIST from the origin")
             self.home = g
         self.home_ned = self.frame.to_ned(self.home.lat_deg, self.home.lon_deg, self.home.alt_m)
-        self.outbox.send(None, self._build(tm.ID["HOME_POSITION"], self._telemetry_frame()))
+        self.outbox.send(None, tm.pack(tm.ID["HOME_POSITION"], self._telemetry_frame()))
 
     def _msgid(self, x: float) -> int:
         if not float(x).is_integer() or not 0 <= x < 2**24:
@@ -855,7 +862,7 @@ class FlightController:
             self.outbox.send(link, self._param_value(d))
             return
         if i in tm.STREAMED or i in (tm.ID["HOME_POSITION"], tm.ID["MISSION_CURRENT"]):
-            msg = self._build(i, self._telemetry_frame())
+            msg = tm.pack(i, self._telemetry_frame())
             if msg is None:
                 raise Denied(Reason.WRONG_STATE, f"message {i} not available now")
             self.outbox.send(link, msg)
@@ -1032,18 +1039,11 @@ class FlightController:
             battery_v=4 * (3.5 + 0.7 * frac), battery_a=self._bat_a, battery_mah=self._bat_mah,
             battery_pct=int(round(100 * frac)),
             mission_seq=seq.current, mission_total=seq.total, mission_state=seq.state,
-            mission_mode=1 if self.mode is FlightMode.MISSION else 0,
+            mission_mode=self._mission_mode,
             target_ned=tp, target_vel_ned=tv, target_yaw_rad=ty, thrust_fraction=thrust,
             unix_epoch_s=self.cfg.unix_epoch0_s + s.t_s, obstacle=obstacle_msg,
             comm_errors=dict(self.comm_errors),
         )
-
-    def _build(self, msgid: int, frame: Optional[tm.TelemetryFrame]):
-        if msgid == tm.ID["MISSION_CURRENT"]:
-            seq = self.sequencer
-            return tm.mission_current(seq.current, seq.total, seq.state, 1 if self.mode is FlightMode.MISSION else 0)
-        assert frame is not None
-        return tm.pack(msgid, frame)
 
     def _heartbeat_msg(self):
         if self.failsafe:

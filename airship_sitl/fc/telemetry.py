@@ -344,14 +344,9 @@ def pack(msgid: int, f: TelemetryFrame):
     return None if v is None else FORMATS[msgid].message(v)
 
 
-def build(msgid: int, f: TelemetryFrame):
-    """The pymavlink message `msgid` for frame `f`, or None if this vehicle does not produce it now."""
-    m = pack(msgid, f)
-    return m.mavlink if isinstance(m, PackedMessage) else m
-
-
 def mission_current(seq: int, total: int, state: int, mode: int) -> PackedMessage:
-    """MISSION_CURRENT (seq, total items, MISSION_STATE, mission mode 1 = running the mission)."""
+    """MISSION_CURRENT (seq, total items, MISSION_STATE, mission mode 1 = running the mission),
+    for the flight controller's event-driven sends outside the streams."""
     return FORMATS[ID["MISSION_CURRENT"]].message((seq, total, state, mode))
 
 
