@@ -11,12 +11,11 @@ JSON with
 - CPU seconds and RSS per process type (sitl, autopilot, launcher = this process: router, master,
   ground station), read from /proc/<pid>/stat and /proc/<pid>/status when the clock starts and
   just before the swarm stops (flight = the difference; start-up = imports, numba cache, links);
-- the machine's CPU over the flight (/proc/stat): busy, idle, the swarm's own and other = what
-  else ran meanwhile. Another busy process does not only take cores: the swarm's own CPU per
-  tick was seen up to 30 % higher in such runs, so a run with other_s well above zero is no
-  figure;
+- the machine's CPU over the flight (/proc/stat): busy, idle, the swarm's own, other = what
+  else ran meanwhile (a run with other_s well above zero shared the cores) and busy_fraction;
 - the machine's speed for Python before and after (swarm_bench_util.python_speed_ms, ms of a
-  fixed workload, lower is faster): the same code's speed-up follows it;
+  fixed workload, lower is faster): a rough sign of the host's state, which moved the same
+  code's speed-up between 22.8x and 36.5x (benchmarks/README.md, session 6);
 - whether the scenario passed (a fast but failed flight is no result);
 - with ``--profile DIR``: every child runs under cProfile (AIRSHIP_PROFILE_DIR) and the top
   functions by own time per process type are added. Profiling slows the run; its speed-up is

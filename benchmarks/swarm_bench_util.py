@@ -95,9 +95,9 @@ def machine_cpu_s() -> tuple[float, float]:
 
 def python_speed_ms(rounds: int = 5) -> float:
     """The machine's speed for this interpreter right now: best of `rounds` timings (ms) of one
-    fixed pure-Python workload on one core. On this shared host it moves by tens of percent
-    within minutes; a benchmark figure next to it can be compared with one taken at another
-    speed (lower is faster)."""
+    fixed pure-Python workload on one core (lower is faster). On this shared host it moved by
+    tens of percent within minutes; taken before and after a run it tracks the run's speed only
+    loosely."""
     best = math.inf
     for _ in range(rounds):
         t0 = time.perf_counter()

@@ -84,6 +84,9 @@ def test_machine_cpu_counts_this_process_work_as_busy_and_splits_off_the_swarm()
     assert util.machine_share((10.0, 5.0), (12.0, 6.0), swarm_cpu_s=2.5)["other_s"] == 0.0
 
 
-def test_python_speed_is_a_positive_time_of_the_fixed_workload() -> None:
-    ms = util.python_speed_ms(rounds=2)
-    assert 0.1 < ms < 5_000.0
+def test_python_speed_is_the_best_of_its_rounds_in_ms(monkeypatch) -> None:
+    clock = iter([0.0, 0.010, 1.0, 1.004, 2.0, 2.007])   # rounds of 10, 4 and 7 ms
+    monkeypatch.setattr(util.time, "perf_counter", lambda: next(clock))
+    assert util.python_speed_ms(rounds=3) == 4.0
+    monkeypatch.undo()
+    assert 0.1 < util.python_speed_ms(rounds=2) < 5_000.0   # the real workload runs
