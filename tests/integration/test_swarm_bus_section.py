@@ -18,10 +18,11 @@ from airship_swarm.launcher import Swarm, SwarmOptions
 from airship_swarm.scenario import ScenarioError, load_scenario
 
 FIG7 = Path(__file__).resolve().parents[2] / "configs" / "scenarios" / "paper_fig7.yaml"
+PAIR = Path(__file__).resolve().parents[2] / "tests" / "scenarios" / "data" / "pair_column.yaml"
 
 
-def _scenario(tmp_path: Path, bus: dict):
-    d = yaml.safe_load(FIG7.read_text())
+def _scenario(tmp_path: Path, bus: dict, base: Path = FIG7):
+    d = yaml.safe_load(base.read_text())
     d["bus"] = bus
     p = tmp_path / "sc.yaml"
     p.write_text(yaml.safe_dump(d))
@@ -87,3 +88,22 @@ def test_direct_formation_links_across_hosts_are_refused_naming_the_key(tmp_path
     with pytest.raises(ScenarioError) as e:
         load_scenario(p)
     assert str(p) in str(e.value) and "formation_links" in str(e.value)
+
+
+@pytest.mark.slow
+def test_a_started_swarm_runs_on_the_router_the_bus_section_describes(tmp_path) -> None:
+    """The launcher's start(): every process joins the clock through the listen endpoint, and
+    the router links to the other host's router."""
+    here, other = free_tcp_port(), free_tcp_port()
+    sc = load_scenario(_scenario(tmp_path, {"router_listen": [f"tcp/0.0.0.0:{here}"],
+                                            "router_connect": [f"tcp/127.0.0.1:{other}"]}, PAIR))
+    with open_router(router_config(f"tcp/127.0.0.1:{other}"), store=False) as remote:
+        with Swarm(sc, SwarmOptions(run_dir=tmp_path / "run", port_offset=4300)) as sw:
+            sw.start(hold_at_s=0.0)
+            assert sw.master is not None and sw.master.participants == {
+                "sitl-1", "sitl-2", "autopilot-1", "autopilot-2"}
+            assert all(f"tcp/127.0.0.1:{here}" in c.argv for c in sw.children)
+            assert not any("--peers" in c.argv for c in sw.children)   # clients across hosts
+            zid = str(sw.bus.session.zid())
+            assert _eventually(lambda: zid in {str(z) for z in remote.info.routers_zid()}), \
+                "the launcher's router never linked to the other host's"
