@@ -201,8 +201,10 @@ def router_config(
     if routers:
         conf["connect"] = {
             "endpoints": routers,
-            # Keep retrying other hosts' routers in the background; do not block open().
-            "timeout_ms": {"router": 0, "peer": 0, "client": 0},
+            # Keep retrying other hosts' routers in the background without blocking open():
+            # -1 with exit_on_failure false. (0 tries once: a router started before the one it
+            # connects to never linked to it, measured with zenoh 1.x.)
+            "timeout_ms": {"router": -1, "peer": -1, "client": 0},
             "exit_on_failure": {"router": False, "peer": False, "client": True},
             "retry": {"period_init_ms": 200, "period_max_ms": 2000, "period_increase_factor": 2},
         }

@@ -107,3 +107,16 @@ def test_a_started_swarm_runs_on_the_router_the_bus_section_describes(tmp_path) 
             zid = str(sw.bus.session.zid())
             assert _eventually(lambda: zid in {str(z) for z in remote.info.routers_zid()}), \
                 "the launcher's router never linked to the other host's"
+
+
+def test_a_router_started_before_the_one_it_connects_to_links_when_that_one_comes(tmp_path) -> None:
+    """Hosts start in any order: the connecting router keeps trying (with a one-shot connect it
+    never linked, zenoh 1.x)."""
+    here, other = free_tcp_port(), free_tcp_port()
+    sc = load_scenario(_scenario(tmp_path, {"router_listen": [f"tcp/127.0.0.1:{here}"],
+                                            "router_connect": [f"tcp/127.0.0.1:{other}"]}))
+    with open_router(Swarm(sc, SwarmOptions(run_dir=tmp_path))._router_config(), store=False) as first:
+        time.sleep(1.0)   # the other host comes later
+        with open_router(router_config(f"tcp/127.0.0.1:{other}"), store=False) as later:
+            assert _eventually(lambda: str(first.zid()) in {str(z) for z in later.info.routers_zid()}, 10.0), \
+                "the router that started first never linked"
