@@ -64,9 +64,11 @@ def _common(p: argparse.ArgumentParser, suppress: bool) -> None:
     d = argparse.SUPPRESS if suppress else None
     p.add_argument(
         "--endpoints",
+        action="append",
         default=d,
         metavar="FILE",
-        help="endpoint map written by `airship-swarm launch --endpoints FILE`",
+        help="endpoint map written by `airship-swarm launch --endpoints FILE` (repeatable: one "
+        "per host of a swarm over several machines)",
     )
     p.add_argument(
         "--bus",

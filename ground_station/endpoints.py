@@ -100,17 +100,32 @@ def parse_mavlink_override(text: str) -> tuple[int, str]:
 
 
 def resolve(
-    endpoints_file: str | None,
+    endpoints_files: str | Sequence[str] | None,
     bus: Sequence[str] | None,
     swarm_id: str | None,
     mavlink: Sequence[str] | None,
 ) -> SwarmEndpoints:
-    """The file's values, then the command line's: --bus replaces the file's router, --swarm its
-    swarm id, --mavlink ID=URL adds or replaces one airship's URL."""
+    """The files' values, then the command line's: --bus replaces the router, --swarm the swarm
+    id, --mavlink ID=URL adds or replaces one airship's URL.
+
+    Several files (one per host of a swarm spread over machines, each written by that host's
+    launcher) are merged: their airships together (an airship in two files is an error), the
+    first file's router (the others name their own host's loopback), one swarm id."""
+    files = [endpoints_files] if isinstance(endpoints_files, str) else list(endpoints_files or ())
     ships: dict[int, str] = {}
+    from_file: dict[int, str] = {}
     router = swarm = None
-    if endpoints_file:
-        ships, router, swarm = read_endpoint_map(endpoints_file)
+    first = files[0] if files else None
+    for path in files:
+        more, r, sw = read_endpoint_map(path)
+        for i, url in more.items():
+            if i in ships:
+                raise EndpointError(f"{path}: airship {i} is also in {from_file[i]}")
+            ships[i], from_file[i] = url, path
+        if path == first:
+            router, swarm = r, sw
+        elif sw is not None and sw != (swarm or DEFAULT_SWARM):
+            raise EndpointError(f"{path}: swarm_id {sw!r} differs from {first}'s {swarm or DEFAULT_SWARM!r}")
     for text in mavlink or ():
         i, url = parse_mavlink_override(text)
         ships[i] = url
@@ -119,12 +134,12 @@ def resolve(
         try:
             _check_endpoint(ep)
         except ValueError as exc:
-            where = "--bus" if bus else f"{endpoints_file}: zenoh_router"
+            where = "--bus" if bus else f"{first}: zenoh_router"
             raise EndpointError(f"{where}: {exc}") from None
     sid = swarm_id or swarm or DEFAULT_SWARM
     try:
         check_swarm_id(sid)
     except ValueError as exc:
-        where = "--swarm" if swarm_id else f"{endpoints_file}: swarm_id"
+        where = "--swarm" if swarm_id else f"{first}: swarm_id"
         raise EndpointError(f"{where}: {exc}") from None
     return SwarmEndpoints(dict(sorted(ships.items())), eps, sid)

@@ -199,6 +199,28 @@ def test_bad_endpoints_and_flags(tmp_path: Path) -> None:
     assert p.returncode == 2 and "no airships known" in p.stderr
 
 
+def test_the_endpoint_maps_of_several_hosts_are_merged(tmp_path: Path) -> None:
+    from ground_station.endpoints import resolve
+
+    def host_map(name: str, ships: dict[int, str], router: str, swarm: str = "s") -> Path:
+        p = tmp_path / f"{name}.json"
+        p.write_text(json.dumps({"airships": [{"id": i, "sysid": i, "mavlink_url": u} for i, u in ships.items()],
+                                 "zenoh_router": router, "swarm_id": swarm, "host": name}))
+        return p
+
+    base = host_map("base", {1: "udpin:127.0.0.1:15001"}, "tcp/10.0.0.1:7447")
+    field = host_map("field", {3: "udpin:10.0.0.1:15003", 2: "udpin:10.0.0.1:15002"}, "tcp/127.0.0.1:7448")
+    ep = resolve([str(base), str(field)], None, None, ["2=udpin:10.0.0.9:15002"])
+    assert ep.airships == {1: "udpin:127.0.0.1:15001", 2: "udpin:10.0.0.9:15002", 3: "udpin:10.0.0.1:15003"}
+    assert ep.bus == ("tcp/10.0.0.1:7447",) and ep.swarm_id == "s"   # the first map's router
+    twice = host_map("twice", {1: "udpin:127.0.0.1:15001"}, "tcp/127.0.0.1:7449")
+    p = gcs("status", "--endpoints", str(base), "--endpoints", str(twice))
+    assert p.returncode == 2 and f"{twice}: airship 1 is also in {base}" in p.stderr, p.stderr
+    other = host_map("other", {4: "udpin:127.0.0.1:15004"}, "tcp/127.0.0.1:7449", swarm="t")
+    p = gcs("status", "--endpoints", str(base), "--endpoints", str(other))
+    assert p.returncode == 2 and f"{other}: swarm_id 't' differs from {base}'s 's'" in p.stderr, p.stderr
+
+
 @pytest.mark.timeout(60)
 def test_silent_airship_is_named_not_waited_for_forever(tmp_path: Path) -> None:
     # A router with nobody behind it, and an airship URL nobody sends to.
