@@ -146,6 +146,14 @@ def _check_name(name: str) -> str:
     return name
 
 
+def _run_id_of(sample: zenoh.Sample) -> int | None:
+    """The run id of a master's liveliness token ``.../master/<run id hex>`` (None: not one)."""
+    try:
+        return int(str(sample.key_expr).rsplit("/", 1)[-1], 16)
+    except ValueError:
+        return None
+
+
 @dataclass(frozen=True)
 class LockstepStats:
     """Counters of a master since its first tick."""
@@ -707,9 +715,8 @@ class LockstepClock:
                     pass
 
     def _on_master(self, sample: zenoh.Sample) -> None:
-        try:
-            run_id = int(str(sample.key_expr).rsplit("/", 1)[-1], 16)
-        except ValueError:
+        run_id = _run_id_of(sample)
+        if run_id is None:
             return
         with self._cond:
             if sample.kind == zenoh.SampleKind.PUT:
@@ -896,6 +903,116 @@ class LockstepClock:
 
     def __exit__(self, *_exc: object) -> None:
         self.close()
+
+
+class LockstepWatcher:
+    """Follows a swarm's lockstep clock without taking part in it: the sim time of the latest
+    tick, whether a master is running, the registered participants' names. For the launcher of a
+    host that runs airships but not the clock (bus.hosts): its status table and its end.
+
+    ``phase``: whose ticks to read for the sim time (the first phase of the master's).
+    """
+
+    def __init__(self, bus: SwarmBus, phase: str = ""):
+        self.bus = bus
+        self._cond = threading.Condition()
+        self._t_s = 0.0
+        self._ticks = 0
+        self._masters: set[int] = set()
+        self._members: set[str] = set()
+        self._master_seen = False
+        self._stopped = False
+        s = bus.session
+        self._tick_sub = s.declare_subscriber(
+            tick_key(bus.swarm_id, _check_phase(phase)),
+            zenoh.handlers.Callback(self._on_tick, indirect=False),
+        )
+        self._master_sub = s.liveliness().declare_subscriber(
+            clock_key(bus.swarm_id, "master", "*"),
+            zenoh.handlers.Callback(self._on_master, indirect=False),
+            history=True,
+        )
+        self._member_sub = s.liveliness().declare_subscriber(
+            clock_key(bus.swarm_id, "member", "*"),
+            zenoh.handlers.Callback(self._on_member, indirect=False),
+            history=True,
+        )
+
+    def _on_tick(self, sample: zenoh.Sample) -> None:
+        try:
+            _run, k, t_k, flags = _TICK.unpack_from(sample.payload.to_bytes())
+        except struct.error:
+            return
+        with self._cond:
+            if flags & _FLAG_STOP:
+                self._stopped = True
+            elif not flags & (_FLAG_ROLLCALL | _FLAG_HOLD | _FLAG_SEND) and t_k >= self._t_s:
+                self._t_s = t_k
+                self._ticks += 1
+            self._cond.notify_all()
+
+    def _on_master(self, sample: zenoh.Sample) -> None:
+        run_id = _run_id_of(sample)
+        if run_id is None:
+            return
+        with self._cond:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._masters.add(run_id)
+                self._master_seen = True
+            else:
+                self._masters.discard(run_id)
+            self._cond.notify_all()
+
+    def _on_member(self, sample: zenoh.Sample) -> None:
+        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        with self._cond:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._members.add(name)
+            else:
+                self._members.discard(name)
+            self._cond.notify_all()
+
+    def sim_time(self) -> float:
+        """Sim time (s) of the latest tick seen (0 before the first)."""
+        with self._cond:
+            return self._t_s
+
+    @property
+    def ticks_seen(self) -> int:
+        with self._cond:
+            return self._ticks
+
+    @property
+    def master_running(self) -> bool:
+        """Whether a master's liveliness token is present."""
+        with self._cond:
+            return bool(self._masters)
+
+    @property
+    def ended(self) -> bool:
+        """Whether the run this watcher saw is over: its master stopped it or vanished."""
+        with self._cond:
+            return self._stopped or (self._master_seen and not self._masters)
+
+    def members(self) -> frozenset[str]:
+        """Names of the participants whose liveliness tokens are present."""
+        with self._cond:
+            return frozenset(self._members)
+
+    def wait_for_members(self, names: set[str], timeout_s: float) -> frozenset[str]:
+        """Block until every name in ``names`` has its token; returns the missing ones on timeout
+        (empty when all came)."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while True:
+                missing = frozenset(names - self._members)
+                left = deadline - time.monotonic()
+                if not missing or left <= 0:
+                    return missing
+                self._cond.wait(min(left, 0.5))
+
+    def close(self) -> None:
+        undeclare_all((self._tick_sub, self._master_sub, self._member_sub))
 
 
 class FreeRunningClock:

@@ -58,6 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--personality", choices=[x.value for x in Personality], default="px4")
     p.add_argument("--port-offset", type=int, default=0, help="K added to every port of the scheme")
     p.add_argument("--host", default="127.0.0.1", help="address the links bind to and send to")
+    p.add_argument("--gcs-host", default=None, metavar="ADDR",
+                   help="the GCS and API links send to ADDR (a ground station on another machine, "
+                        "like PX4 SITL's -t) and listen on every interface; the companion link stays on --host")
     for link in ("gcs", "api", "companion"):
         p.add_argument(f"--{link}-port", type=int, default=None,
                        help=f"override: UDP port the {link} link sends to (0: none)")
@@ -236,7 +239,10 @@ def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus
             codec = MavlinkCodec(
                 args.id, 1, signing_key=key if ln in signed_links else None,
                 require_signed=params["MAV_SIGN_REQ"] >= 1, link_id=len(links), tlog=tlog)
-            link = UdpLink(ln, codec, (args.host, local), (args.host, remote) if remote else None,
+            bind_addr, send_addr = args.host, args.host
+            if args.gcs_host is not None and ln in ("gcs", "api"):
+                bind_addr, send_addr = "0.0.0.0", args.gcs_host
+            link = UdpLink(ln, codec, (bind_addr, local), (send_addr, remote) if remote else None,
                            skip_dead=ln == "gcs")
             links.append(link)
             info[ln] = {"local": link.local_port, "remote": remote or None}

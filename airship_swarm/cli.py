@@ -1,7 +1,10 @@
 """`airship-swarm`: launch a scenario's SITL swarm, or fly it end to end and judge it.
 
     airship-swarm run [SCENARIO] [--speedup K|max] [--out DIR] [--seed N]
-    airship-swarm launch SCENARIO [--speedup K|max] [--endpoints FILE]
+    airship-swarm launch SCENARIO [--speedup K|max] [--endpoints FILE] [--host NAME]
+
+A scenario with bus.hosts spans machines: run `launch SCENARIO --host NAME` on each (the host
+with the clock waits for the others' airships). `run` flies every airship on this machine.
 """
 
 from __future__ import annotations
@@ -54,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("--endpoints", default=None, help="write the endpoint map (JSON) here when ready")
     la.add_argument("--port-offset", type=int, default=0)
     la.add_argument("--run-dir", default=None, help="logs and state (default: a temporary directory)")
+    la.add_argument("--host", default=None, metavar="NAME",
+                    help="the bus.hosts entry of this machine: start only its airships (required with bus.hosts)")
+    la.add_argument("--start-timeout", type=float, default=120.0, metavar="S",
+                    help="wall seconds to wait for every airship to join (default 120)")
     for q in (r, la):
         q.add_argument("--log-level", default="WARNING")
     return p
@@ -91,10 +98,20 @@ def cmd_run(a) -> int:
 def cmd_launch(a) -> int:
     import tempfile
 
+    from airship_common.lockstep import LockstepError
     from airship_swarm.launcher import Swarm, SwarmOptions
     from airship_swarm.status import StatusBoard
 
     sc = _load(a.scenario)
+    if sc.host_names and a.host is None:
+        print(f"airship-swarm: {a.scenario}: bus.hosts spreads the swarm over hosts "
+              f"({', '.join(sc.host_names)}): give --host NAME for this machine", file=sys.stderr)
+        return 2
+    try:
+        sc.host_part(a.host)
+    except KeyError as exc:
+        print(f"airship-swarm: {a.scenario}: --host: {exc.args[0]}", file=sys.stderr)
+        return 2
     run_dir = Path(a.run_dir) if a.run_dir else Path(tempfile.mkdtemp(prefix=f"airship-swarm-{sc.name}-"))
     stop = {"now": False}
 
@@ -103,21 +120,27 @@ def cmd_launch(a) -> int:
 
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGTERM, _stop)
-    opts = SwarmOptions(speedup=a.speedup, run_dir=run_dir, port_offset=a.port_offset)
+    opts = SwarmOptions(speedup=a.speedup, run_dir=run_dir, port_offset=a.port_offset, host=a.host)
     with Swarm(sc, opts) as swarm:
-        swarm.start()
+        try:
+            swarm.start(timeout_s=a.start_timeout)
+        except (RuntimeError, LockstepError) as exc:
+            print(f"airship-swarm: {exc}", file=sys.stderr)
+            return 1
         eps = swarm.endpoints()
         print(json.dumps(eps, indent=2), flush=True)
         if a.endpoints:
             swarm.write_endpoints(Path(a.endpoints))
         board = StatusBoard(swarm)
         try:
-            board.run(lambda: stop["now"])
+            board.run(lambda: stop["now"] or swarm.finished())
         except RuntimeError as exc:
             print(f"airship-swarm: {exc}", file=sys.stderr)
             return 1
         finally:
             board.close()
+        if swarm.finished():
+            print(f"airship-swarm: host {swarm.clock_host!r} ended the run", file=sys.stderr)
     return 0
 
 

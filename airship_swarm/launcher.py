@@ -2,6 +2,11 @@
 `airship-sitl` and one `airship-autopilot` process; stop all of it on request or when any child
 dies, leaving no orphan and no bound port.
 
+A swarm spread over machines (scenario bus.hosts) has one launcher per host (``host``): each
+starts its router and only its own airships; the host with the clock runs the lockstep master,
+which waits for every airship of the scenario, the others follow that clock (LockstepWatcher) and
+end when it ends.
+
 Children get PR_SET_PDEATHSIG, so they die with the launcher even if it is killed with SIGKILL.
 """
 
@@ -26,7 +31,7 @@ import yaml
 import zenoh
 
 from airship_common.bus import SwarmBus
-from airship_common.lockstep import LockstepError, LockstepMaster
+from airship_common.lockstep import LockstepError, LockstepMaster, LockstepWatcher
 from airship_common.zenoh_config import LEASE_ENV, loopback_of, open_router, router_config
 from airship_sitl.links.ports import default_ports
 from airship_swarm.scenario import Scenario, ScenarioError
@@ -80,6 +85,7 @@ class SwarmOptions:
     seed: Optional[int] = None
     tolerate_lost: bool = False            # go on when a process dies (failure tests)
     extra_router_connect: list[str] = field(default_factory=list)
+    host: Optional[str] = None             # bus.hosts entry this launcher runs; None: the whole swarm
 
 
 class Swarm:
@@ -101,14 +107,17 @@ class Swarm:
         self._pause_at = float("inf")
         self.clock_error: Optional[BaseException] = None
         self.lost: list[tuple[str, int]] = []
-        bus = scenario.bus
+        self.watcher: Optional[LockstepWatcher] = None
+        self.part = scenario.host_part(opts.host)
+        """What this launcher runs (all of the scenario, or its host's share: bus.hosts)."""
+        self.airships = [scenario.airship(i) for i in self.part.airship_ids]
+        """The airships whose processes this launcher starts."""
         self.router_listen: list[str] = (
-            list(bus.router_listen) if bus is not None and bus.router_listen
+            list(self.part.router_listen) if self.part.router_listen
             else [opts.router_endpoint or f"tcp/127.0.0.1:{free_tcp_port()}"])
-        """Endpoints the launcher's router listens on (scenario bus.router_listen, else one
-        loopback port)."""
-        self.router_connect: list[str] = [*(bus.router_connect if bus is not None else []),
-                                          *opts.extra_router_connect]
+        """Endpoints the launcher's router listens on (scenario bus.router_listen or the host's,
+        else one loopback port)."""
+        self.router_connect: list[str] = [*self.part.router_connect, *opts.extra_router_connect]
         """Other hosts' routers the launcher's router connects to (bus.router_connect)."""
         self.endpoint = loopback_of(self.router_listen[0])
         """Where this host's processes reach the router."""
@@ -133,23 +142,36 @@ class Swarm:
         session = self._stack.enter_context(open_router(self._router_config()))
         self.bus = SwarmBus(session, o.swarm_id)
         self._stack.callback(self.bus.close)
-        self.world = WorldRelay(self.quantum_s)
-        names = set()
-        for a in self.scenario.airships:
-            names |= {f"sitl-{a.id}", f"autopilot-{a.id}"}
-        self.master = LockstepMaster(self.bus, names, self.quantum_s, o.speedup,
-                                     ack_timeout_s=30.0, start_timeout_s=timeout_s,
-                                     on_participant_lost=self._on_lost if o.tolerate_lost else None,
-                                     phases=LOCKSTEP_PHASES, two_phase=False,
-                                     tick_payload=self.world.tick_payload,
-                                     on_ack_payload=self.world.on_ack)
-        self._stack.callback(self.master.close)
+        own = {n for a in self.airships for n in (f"sitl-{a.id}", f"autopilot-{a.id}")}
+        if self.part.runs_clock:
+            self.world = WorldRelay(self.quantum_s)
+            names = {n for a in self.scenario.airships for n in (f"sitl-{a.id}", f"autopilot-{a.id}")}
+            self.master = LockstepMaster(self.bus, names, self.quantum_s, o.speedup,
+                                         ack_timeout_s=30.0, start_timeout_s=timeout_s,
+                                         on_participant_lost=self._on_lost if o.tolerate_lost else None,
+                                         phases=LOCKSTEP_PHASES, two_phase=False,
+                                         tick_payload=self.world.tick_payload,
+                                         on_ack_payload=self.world.on_ack)
+            self._stack.callback(self.master.close)
+        else:
+            self.watcher = LockstepWatcher(self.bus, LOCKSTEP_PHASES[0])
+            self._stack.callback(self.watcher.close)
         env_path = o.run_dir / "environment.yaml"
         env_path.write_text(yaml.safe_dump(wind_config_of(self.scenario)))
-        for a in self.scenario.airships:
+        for a in self.airships:
             self._spawn(self._sitl_argv(a, env_path), f"sitl-{a.id}")
             self._spawn(self._autopilot_argv(a), f"autopilot-{a.id}")
         deadline = time.monotonic() + timeout_s
+        if self.watcher is not None:
+            # The clock is another host's: this host is up when its processes are on the bus
+            # (they register with that host's master whenever it runs).
+            while True:
+                self.check_children()
+                missing = self.watcher.wait_for_members(own, 0.5)
+                if not missing:
+                    return
+                if time.monotonic() > deadline:
+                    raise LockstepError(f"not on the bus after {timeout_s:.0f} s: {', '.join(sorted(missing))}")
         while True:
             self.check_children()
             try:
@@ -197,6 +219,8 @@ class Swarm:
                 "--env", str(env_path), "--state-dir", str(o.run_dir / "state" / f"airship-{a.id}")]
         if o.tlog_dir is not None:
             argv += ["--tlog", str(o.tlog_dir), "--tlog-links", "gcs"]
+        if self.part.mavlink_to is not None:
+            argv += ["--gcs-host", self.part.mavlink_to]
         for ob in sc.obstacles:
             top = ob.top_h_up_m
             spec = f"{ob.north_m},{ob.east_m},{ob.radius_m}"
@@ -210,7 +234,7 @@ class Swarm:
         seed = self.scenario.seed if o.seed is None else o.seed
         argv = [sys.executable, "-m", "autopilot.cli", "--id", str(a.id), "--port-offset", str(o.port_offset),
                 "--bus", self.endpoint, "--swarm", o.swarm_id, "--clock", "lockstep", "--seed", str(seed)]
-        if self.scenario.formation_links_direct and len(self.scenario.airships) > 1:
+        if self.part.whole and self.scenario.formation_links_direct and len(self.scenario.airships) > 1:
             argv += ["--peers", str(len(self.scenario.airships) - 1)]
         return argv
 
@@ -266,21 +290,48 @@ class Swarm:
                 self.clock_error = exc
                 log.error("lockstep clock stopped: %s", exc)
 
+    @property
+    def clock_host(self) -> Optional[str]:
+        """Name of the host whose launcher runs the clock (None: this one)."""
+        if self.part.runs_clock:
+            return None
+        return next(h for h in self.scenario.host_names if self.scenario.host_part(h).runs_clock)
+
+    def finished(self) -> bool:
+        """On a host without the clock: the clock's host ended the run and every process here
+        has left it. Always False on the clock's host (it ends the run)."""
+        if self.watcher is None or not self.watcher.ended:
+            return False
+        return all(c.proc is None or c.proc.poll() is not None for c in self.children)
+
     def check_children(self) -> None:
-        """Raise RuntimeError naming the first child that exited, with the tail of its log."""
+        """Raise RuntimeError naming the first child that exited, with the tail of its log
+        (processes that left after the clock's host ended the run exited as they should)."""
+        ended = self.watcher is not None and self.watcher.ended
         for c in self.children:
             if c.proc is not None and c.proc.poll() is not None:
+                if ended and c.proc.returncode == 0:
+                    continue
                 tail = ""
                 if c.log_path and c.log_path.exists():
                     tail = "\n".join(c.log_path.read_text(errors="replace").splitlines()[-15:])
                 raise RuntimeError(f"{c.name} exited with status {c.proc.returncode}\n{tail}")
 
     def sim_time(self) -> float:
-        return 0.0 if self.master is None else self.master.sim_time()
+        """Sim time (s): the master's, or on a host without the clock the latest tick seen."""
+        if self.master is not None:
+            return self.master.sim_time()
+        return 0.0 if self.watcher is None else self.watcher.sim_time()
+
+    def _need_clock(self, what: str) -> None:
+        if not self.part.runs_clock:
+            raise RuntimeError(f"{what}: the clock runs on host {self.clock_host!r}, not on "
+                               f"{self.part.name!r}; step it from there")
 
     def run_until(self, t_s: float, wall_timeout_s: float = 600.0) -> float:
         """Let sim time run to t_s, then hold the clock there (the processes keep serving their
         links: heartbeats go on). Returns the sim time reached."""
+        self._need_clock("run_until")
         deadline = time.monotonic() + wall_timeout_s
         with self._clock_cv:
             self._pause_at = t_s
@@ -296,6 +347,7 @@ class Swarm:
 
     def run_free(self) -> None:
         """Let the clock run on without a stop time."""
+        self._need_clock("run_free")
         with self._clock_cv:
             self._pause_at = float("inf")
             self._clock_cv.notify_all()
@@ -345,18 +397,24 @@ class Swarm:
     # -- endpoints --------------------------------------------------------------------------
 
     def endpoints(self) -> dict:
-        """The endpoint map of the command-line contract (DESIGN.md)."""
+        """The endpoint map of the command-line contract (DESIGN.md): this launcher's airships.
+        With the host's mavlink_to, mavlink_url is for a client on that machine."""
         o = self.opts
+        gcs_addr = self.part.mavlink_to or "127.0.0.1"
         out = []
-        for a in self.scenario.airships:
+        for a in self.airships:
             p = default_ports(a.id, o.port_offset)
             out.append({"id": a.id, "sysid": a.id,
                         "mavsdk_url": f"udpin://0.0.0.0:{p.api_remote}",
-                        "mavlink_url": f"udpin:127.0.0.1:{p.api_remote}",
+                        "mavlink_url": f"udpin:{gcs_addr}:{p.api_remote}",
                         "companion_url": f"udpin:127.0.0.1:{p.companion_remote}"})
         gcs = default_ports(self.scenario.airships[0].id, o.port_offset).gcs_remote
-        return {"airships": out, "gcs_url": f"udpin:0.0.0.0:{gcs}", "zenoh_router": self.endpoint,
-                "zenoh_router_listen": self.router_listen, "swarm_id": o.swarm_id}
+        eps = {"airships": out, "gcs_url": f"udpin:0.0.0.0:{gcs}", "zenoh_router": self.endpoint,
+               "zenoh_router_listen": self.router_listen, "swarm_id": o.swarm_id}
+        if self.part.name is not None:
+            eps["host"] = self.part.name
+            eps["clock_host"] = self.clock_host or self.part.name
+        return eps
 
     def write_endpoints(self, path: Path) -> None:
         path.write_text(json.dumps(self.endpoints(), indent=2) + "\n")

@@ -14,8 +14,10 @@ The key-by-key reference is docs/scenarios.md.
 
 from __future__ import annotations
 
+import ipaddress
 import math
 import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -306,6 +308,63 @@ MESH_MAX_AIRSHIPS = 10
 """bus.formation_links "auto": the largest swarm whose formation modules link directly."""
 
 
+def _check_endpoints(v: list[str]) -> list[str]:
+    for e in v:
+        if not _ZENOH_ENDPOINT.match(e):
+            raise ValueError(f"{e!r} is not a Zenoh endpoint like 'tcp/127.0.0.1:7447'")
+    return v
+
+
+class HostSpec(_Strict):
+    """One machine of a swarm spread over several (bus.hosts): the airships whose processes it
+    runs, its router's endpoints, whether it runs the swarm's one clock.
+
+    name: what ``airship-swarm launch SCENARIO --host NAME`` picks.
+    airships: ids of the airships this host runs (each airship on exactly one host).
+    router_listen, router_connect: as in BusSpec, for this host's router.
+    clock: this host's launcher runs the lockstep master (exactly one host; default the first).
+    mavlink_to: IP address of the ground station's machine: this host's airships send their GCS
+        and API links there and take commands from anywhere (like PX4 SITL's ``-t``); default
+        127.0.0.1, this host.
+    """
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", max_length=64)
+    airships: list[int] = Field(min_length=1)
+    router_listen: list[str] = Field(default_factory=list)
+    router_connect: list[str] = Field(default_factory=list)
+    clock: bool | None = None
+    mavlink_to: str | None = None
+
+    _endpoints = field_validator("router_listen", "router_connect")(_check_endpoints)
+
+    @field_validator("mavlink_to")
+    @classmethod
+    def _ip_address(cls, v: str | None) -> str | None:
+        if v is None:
+            return None
+        try:
+            return str(ipaddress.ip_address(v))
+        except ValueError:
+            raise ValueError(f"{v!r} is not an IP address such as '10.0.0.5'") from None
+
+
+@dataclass(frozen=True)
+class HostPart:
+    """What one launcher runs of a scenario (Scenario.host_part)."""
+
+    name: str | None             # None: the whole swarm on this host (no bus.hosts, or run)
+    airship_ids: tuple[int, ...]
+    router_listen: tuple[str, ...]
+    router_connect: tuple[str, ...]
+    runs_clock: bool
+    mavlink_to: str | None
+
+    @property
+    def whole(self) -> bool:
+        """Whether this host runs every airship of the scenario."""
+        return self.name is None
+
+
 class BusSpec(_Strict):
     """Multi-host Zenoh bus (omitted: the launcher's embedded router on 127.0.0.1).
 
@@ -330,21 +389,33 @@ class BusSpec(_Strict):
     config_file: Path | None = None
     lease_ms: int = Field(default=DEFAULT_LEASE_MS, ge=LEASE_MS_MIN, le=LEASE_MS_MAX)
     formation_links: Literal["auto", "direct", "router"] = "auto"
+    hosts: list[HostSpec] = Field(default_factory=list)
 
     @model_validator(mode="after")
     def _direct_links_stay_on_one_host(self) -> "BusSpec":
-        if self.formation_links == "direct" and self.router_connect:
+        if self.formation_links == "direct" and (self.router_connect or len(self.hosts) > 1):
             raise ValueError("formation_links: direct links are loopback peers of one host's router; "
-                             "with router_connect (a swarm over several hosts) use router or auto")
+                             "for a swarm over several hosts (router_connect, hosts) use router or auto")
         return self
 
-    @field_validator("router_listen", "router_connect")
-    @classmethod
-    def _endpoints(cls, v: list[str]) -> list[str]:
-        for e in v:
-            if not _ZENOH_ENDPOINT.match(e):
-                raise ValueError(f"{e!r} is not a Zenoh endpoint like 'tcp/127.0.0.1:7447'")
-        return v
+    @model_validator(mode="after")
+    def _hosts(self) -> "BusSpec":
+        if not self.hosts:
+            return self
+        if self.router_listen or self.router_connect:
+            raise ValueError("router_listen/router_connect: with hosts, give each host's endpoints "
+                             "in its entry (hosts[k].router_listen, hosts[k].router_connect)")
+        seen: dict[str, int] = {}
+        for k, h in enumerate(self.hosts):
+            if h.name in seen:
+                raise ValueError(f"hosts[{k}].name: duplicate host name {h.name!r} (also hosts[{seen[h.name]}])")
+            seen[h.name] = k
+        clocks = [k for k, h in enumerate(self.hosts) if h.clock]
+        if len(clocks) > 1:
+            raise ValueError(f"hosts: exactly one host runs the clock; clock: true on hosts{clocks}")
+        return self
+
+    _endpoints = field_validator("router_listen", "router_connect")(_check_endpoints)
 
     @field_validator("config_file")
     @classmethod
@@ -393,6 +464,29 @@ class Scenario(_Strict):
             multi_host = self.bus is not None and bool(self.bus.router_connect)
             return len(self.airships) <= MESH_MAX_AIRSHIPS and not multi_host
         return mode == "direct"
+
+    @property
+    def host_names(self) -> tuple[str, ...]:
+        """Names of bus.hosts (empty: the swarm runs on one host)."""
+        return tuple(h.name for h in self.bus.hosts) if self.bus is not None else ()
+
+    def host_part(self, name: str | None = None) -> HostPart:
+        """What the launcher of host ``name`` (bus.hosts) runs; None: the whole swarm on this host,
+        with the bus section's own endpoints (``airship-swarm run``, a scenario without hosts).
+        Raises KeyError naming the known hosts for an unknown name."""
+        bus = self.bus
+        if name is None:
+            return HostPart(None, self.airship_ids,
+                            tuple(bus.router_listen) if bus is not None else (),
+                            tuple(bus.router_connect) if bus is not None else (), True, None)
+        hosts = bus.hosts if bus is not None else []
+        for k, h in enumerate(hosts):
+            if h.name == name:
+                clock_k = next((j for j, x in enumerate(hosts) if x.clock), 0)
+                return HostPart(h.name, tuple(h.airships), tuple(h.router_listen),
+                                tuple(h.router_connect), k == clock_k, h.mavlink_to)
+        known = ", ".join(x.name for x in hosts) or "none: the scenario has no bus.hosts"
+        raise KeyError(f"no host {name!r} in bus.hosts (hosts: {known})")
 
     _source: Path | None = PrivateAttr(default=None)
 
@@ -470,6 +564,20 @@ class Scenario(_Strict):
                     ),
                 )
             )
+        on_host: dict[int, int] = {}
+        for k, h in enumerate(self.bus.hosts if self.bus is not None else []):
+            for j, i in enumerate(h.airships):
+                if i not in ids:
+                    issues.append((("bus", "hosts", k, "airships", j), f"airship {i} is not in airships"))
+                elif i in on_host:
+                    issues.append((("bus", "hosts", k, "airships", j),
+                                   f"airship {i} is also on hosts[{on_host[i]}]: each airship runs on one host"))
+                else:
+                    on_host[i] = k
+        if on_host:
+            missing = sorted(set(ids) - set(on_host))
+            if missing:
+                issues.append((("bus", "hosts"), f"no host runs airship(s) {missing}"))
         if self.initial_formation is not None and self.initial_formation not in names:
             issues.append((("initial_formation",), f"unknown formation {self.initial_formation!r}"))
         issues.extend(

@@ -48,6 +48,9 @@ class StatusBoard:
         title = f"{sw.scenario.name}  sim {sw.sim_time():.1f} s"
         if stats is not None and stats.wall_time_s > 0:
             title += f"  ({stats.achieved_speedup:.1f}x)"
+        if sw.watcher is not None:
+            state = "running" if sw.watcher.master_running else ("ended" if sw.watcher.ended else "not started")
+            title += f"  (clock on host {sw.clock_host}: {state})"
         t = Table(title=title)
         for col in ("airship", "mode", "armed", "role", "formation", "leader", "dist err m", "bearing err deg", "link"):
             t.add_column(col)

@@ -9,7 +9,8 @@
         f.assert_formation_holds(2, window_s=(100.0, 150.0), distance_pct=5.0, bearing_deg=5.0)
 
 Every assertion reads the airships' GCS-link .tlogs (what they really sent), not the code's own
-state. The `flight` fixture comes from the pytest plugin airship_swarm.pytest_plugin, registered
+state. A scenario spread over machines (bus.hosts) flies on this one with ``hosts=True``: one
+launcher per host, each with its own router linked as the scenario says, the clock on its host. The `flight` fixture comes from the pytest plugin airship_swarm.pytest_plugin, registered
 by this package; it stops every process at the end of the test.
 """
 
@@ -64,17 +65,30 @@ class Flight:
 
     def __init__(self, scenario: Scenario, run_dir: Path, *, speedup: Optional[float] = None,
                  port_offset: int = 0, tolerate_lost: bool = True,
-                 hold_at_s: Optional[float] = None) -> None:
+                 hold_at_s: Optional[float] = None, hosts: bool = False) -> None:
         """hold_at_s: the clock runs from launch to this sim time and holds there (0: nothing
         ticks before the test's first step, for a reproducible flight); None: it runs freely, so
-        tools outside the harness (airship-gcs, MAVProxy) find the modules ticking."""
+        tools outside the harness (airship-gcs, MAVProxy) find the modules ticking.
+        hosts: launch the scenario's bus.hosts one launcher each (else the whole swarm in one)."""
         self.scenario = scenario
         self.hold_at_s = hold_at_s
         self.run_dir = run_dir
         self.tlog_dir = run_dir / "tlogs"
         self.tlog_dir.mkdir(parents=True, exist_ok=True)
-        self.swarm = Swarm(scenario, SwarmOptions(speedup=speedup, run_dir=run_dir, tlog_dir=self.tlog_dir,
-                                                  port_offset=port_offset, tolerate_lost=tolerate_lost))
+
+        def opts(host: Optional[str]) -> SwarmOptions:
+            return SwarmOptions(speedup=speedup, run_dir=run_dir if host is None else run_dir / f"host-{host}",
+                                tlog_dir=self.tlog_dir, port_offset=port_offset,
+                                tolerate_lost=tolerate_lost, host=host)
+
+        names = scenario.host_names if hosts else ()
+        if hosts and not names:
+            raise ValueError(f"scenario {scenario.name!r} has no bus.hosts to launch")
+        self.swarms = [Swarm(scenario, opts(h)) for h in names] if names else [Swarm(scenario, opts(None))]
+        """One launcher per host (the clock's first), or the one of the whole swarm."""
+        self.swarms.sort(key=lambda sw: not sw.part.runs_clock)
+        self.swarm = self.swarms[0]
+        """The launcher with the clock (stepping, the ground station's Zenoh session)."""
         self.port_offset = port_offset
         self._clients: dict[int, VehicleClient] = {}
         self.fset: Optional[FormationSet] = None
@@ -82,6 +96,9 @@ class Flight:
     # -- lifecycle --------------------------------------------------------------------------
 
     def launch(self) -> "Flight":
+        # The other hosts first: the clock's launcher waits for every airship of the scenario.
+        for sw in self.swarms[1:]:
+            sw.start()
         self.swarm.start(hold_at_s=self.hold_at_s)
         return self
 
@@ -89,13 +106,19 @@ class Flight:
         for c in self._clients.values():
             c.close()
         self._clients.clear()
-        self.swarm.stop()
+        for sw in self.swarms:
+            sw.stop()
+
+    def swarm_of(self, airship_id: int) -> Swarm:
+        """The launcher that runs the airship's processes."""
+        return next(sw for sw in self.swarms if airship_id in sw.part.airship_ids)
 
     def client(self, airship_id: int) -> VehicleClient:
         """The ground station's MAVLink client on the airship's API link."""
         c = self._clients.get(airship_id)
         if c is None:
-            url = f"udpin:127.0.0.1:{default_ports(airship_id, self.port_offset).api_remote}"
+            addr = self.swarm_of(airship_id).part.mavlink_to or "127.0.0.1"
+            url = f"udpin:{addr}:{default_ports(airship_id, self.port_offset).api_remote}"
             c = self._clients[airship_id] = VehicleClient(url, airship_id)
         return c
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import signal
@@ -80,3 +82,67 @@ def test_a_crashed_child_stops_the_whole_swarm(tmp_path) -> None:
     assert rc != 0
     assert "exited" in proc.stderr.read().decode()
     assert not any(_alive(p) for p in kids)
+
+
+def test_a_swarm_over_two_hosts_is_two_launches_under_one_clock(tmp_path) -> None:
+    """`launch --host` on each host (here both on this machine): the field host first, its
+    airship waits for the clock; the ground station sees the whole swarm through both endpoint
+    maps; when the clock's host stops, the other ends by itself (exit 0), leaving no process."""
+    import yaml
+
+    from airship_common.zenoh_config import free_tcp_port
+    from ground_station.cli import main as gcs_main
+
+    d = yaml.safe_load(PAIR.read_text())
+    base_port, field_port = free_tcp_port(), free_tcp_port()
+    d["bus"] = {"hosts": [
+        {"name": "base", "airships": [1], "router_listen": [f"tcp/127.0.0.1:{base_port}"]},
+        {"name": "field", "airships": [2], "router_listen": [f"tcp/127.0.0.1:{field_port}"],
+         "router_connect": [f"tcp/127.0.0.1:{base_port}"]}]}
+    for a in d["airships"]:
+        a["model"] = str(REPO / "configs" / "airships" / a["model"])
+    sc = tmp_path / "split.yaml"
+    sc.write_text(yaml.safe_dump(d, sort_keys=False))
+
+    def launch(host: str) -> tuple[subprocess.Popen, Path]:
+        eps = tmp_path / f"{host}.json"
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "airship_swarm.cli", "launch", str(sc), "--host", host, "--speedup", "5",
+             "--endpoints", str(eps), "--port-offset", str(OFFSET), "--run-dir", str(tmp_path / host)],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=REPO)
+        return proc, eps
+
+    whole = subprocess.run([sys.executable, "-m", "airship_swarm.cli", "launch", str(sc)],
+                           capture_output=True, text=True, cwd=REPO, timeout=60)
+    assert whole.returncode == 2 and "give --host NAME" in whole.stderr and "base, field" in whole.stderr
+
+    field, field_eps = launch("field")
+    base = None
+    try:
+        deadline = time.time() + 60
+        while not field_eps.exists():
+            assert field.poll() is None, field.stderr.read().decode()[-2000:]
+            assert time.time() < deadline, "field never came up"
+            time.sleep(0.2)
+        field_kids = _children(field.pid)
+        assert len(field_kids) == 2
+        base, base_eps = launch("base")
+        while not base_eps.exists():
+            assert base.poll() is None, base.stderr.read().decode()[-2000:]
+            assert time.time() < deadline, "base never came up"
+            time.sleep(0.2)
+        assert json.loads(field_eps.read_text())["clock_host"] == "base"
+        out = io.StringIO()
+        with contextlib.redirect_stdout(out):
+            rc = gcs_main(["--endpoints", str(base_eps), "--endpoints", str(field_eps), "formations", str(sc)])
+        assert rc == 0 and "accepted by every airship" in out.getvalue(), out.getvalue()
+        base.send_signal(signal.SIGINT)
+        assert base.wait(timeout=30) == 0
+        assert field.wait(timeout=30) == 0, field.stderr.read().decode()[-2000:]
+        assert "host 'base' ended the run" in field.stderr.read().decode()
+        assert not any(_alive(p) for p in field_kids)
+    finally:
+        for p in (field, base):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()

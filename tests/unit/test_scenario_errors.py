@@ -305,3 +305,41 @@ def test_several_problems_reported_together(tmp_path: Path, models: Path) -> Non
         _mutated(tmp_path, two), models, "airships[0].start.yaw_deg", "success.min_separation_m"
     )
     assert len(err.issues) == 2
+
+
+def _hosts(*hosts: dict) -> dict:
+    return {"hosts": list(hosts)}
+
+
+BASE = {"name": "base", "airships": [1], "router_listen": ["tcp/0.0.0.0:7447"]}
+FIELD = {"name": "field", "airships": [2, 3], "router_connect": ["tcp/10.0.0.1:7447"],
+         "mavlink_to": "10.0.0.1"}
+
+
+def test_bus_hosts_split_the_swarm_with_one_clock(tmp_path: Path, models: Path) -> None:
+    s = load_scenario(_mutated(tmp_path, lambda d: d.update(bus=_hosts(BASE, FIELD))), airships_dir=models)
+    assert s.host_names == ("base", "field")
+    base, field = s.host_part("base"), s.host_part("field")
+    assert (base.airship_ids, base.runs_clock, base.router_listen) == ((1,), True, ("tcp/0.0.0.0:7447",))
+    assert (field.airship_ids, field.runs_clock, field.mavlink_to) == ((2, 3), False, "10.0.0.1")
+    assert s.host_part(None).whole and s.host_part(None).airship_ids == (1, 2, 3)
+    marked = load_scenario(_mutated(tmp_path, lambda d: d.update(bus=_hosts(BASE, {**FIELD, "clock": True}))),
+                           airships_dir=models)
+    assert (marked.host_part("base").runs_clock, marked.host_part("field").runs_clock) == (False, True)
+    with pytest.raises(KeyError, match="no host 'sea' in bus.hosts \\(hosts: base, field\\)"):
+        s.host_part("sea")
+
+
+@pytest.mark.parametrize("bus, needles", [
+    (_hosts(BASE, {**FIELD, "airships": [2]}), ("bus.hosts", "no host runs airship(s) [3]")),
+    (_hosts(BASE, {**FIELD, "airships": [2, 3, 1]}), ("bus.hosts[1].airships[2]", "also on hosts[0]")),
+    (_hosts(BASE, {**FIELD, "airships": [2, 3, 7]}), ("bus.hosts[1].airships[2]", "airship 7 is not in airships")),
+    (_hosts(BASE, {**FIELD, "name": "base"}), ("bus", "hosts[1].name: duplicate host name 'base'")),
+    (_hosts({**BASE, "clock": True}, {**FIELD, "clock": True}), ("bus", "exactly one host runs the clock")),
+    (_hosts(BASE, {**FIELD, "mavlink_to": "gcs.local"}), ("bus.hosts[1].mavlink_to", "not an IP address")),
+    (_hosts(BASE, {**FIELD, "router_connect": ["10.0.0.1:7447"]}), ("bus.hosts[1].router_connect", "not a Zenoh endpoint")),
+    ({**_hosts(BASE, FIELD), "router_listen": ["tcp/0.0.0.0:7447"]}, ("bus", "give each host's endpoints in its entry")),
+    ({**_hosts(BASE, FIELD), "formation_links": "direct"}, ("bus", "direct links are loopback peers")),
+])
+def test_bad_bus_hosts_name_the_key(tmp_path: Path, models: Path, bus: dict, needles: tuple[str, ...]) -> None:
+    _rejects(_mutated(tmp_path, lambda d: d.update(bus=bus)), models, *needles)

@@ -1,0 +1,95 @@
+"""Flight card: a swarm spread over two hosts (scenario bus.hosts), flown on this machine the
+way its hosts would fly it (issue 5, multi-host form).
+
+Host "base" runs the lead and the clock, host "field" the follower; each has its own launcher
+and Zenoh router, field's router connects to base's, and field's airship sends its MAVLink to
+the ground station's address 127.0.0.2 (mavlink_to). Only the tlogs and MAVLink judge it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from airship_common.zenoh_config import free_tcp_port
+from airship_swarm.run import START_AT_S
+from airship_swarm.scenario import REPO_ROOT
+
+PAIR = Path(__file__).parent / "data" / "pair_column.yaml"
+PORT_OFFSET = 14000      # UDP 28550..30154: clear of the other cards
+GCS_ADDR = "127.0.0.2"   # the ground station's machine, as field's airships see it
+
+pytestmark = pytest.mark.slow
+
+
+def split_pair(tmp_path: Path) -> Path:
+    """pair_column with the lead on host base (clock) and the follower on host field."""
+    d = yaml.safe_load(PAIR.read_text())
+    base_port, field_port = free_tcp_port(), free_tcp_port()
+    d["bus"] = {"hosts": [
+        {"name": "base", "airships": [1], "clock": True,
+         "router_listen": [f"tcp/127.0.0.1:{base_port}"]},
+        {"name": "field", "airships": [2], "router_listen": [f"tcp/127.0.0.1:{field_port}"],
+         "router_connect": [f"tcp/127.0.0.1:{base_port}"], "mavlink_to": GCS_ADDR},
+    ]}
+    for a in d["airships"]:
+        a["model"] = str(REPO_ROOT / "configs" / "airships" / a["model"])
+    p = tmp_path / "pair_split.yaml"
+    p.write_text(yaml.safe_dump(d, sort_keys=False))
+    return p
+
+
+def _fly(f, to_s: float):
+    f.upload_formations()
+    f.run_until(START_AT_S)
+    f.upload_mission()
+    f.start()
+    f.run_until(to_s)
+    return f.logs()
+
+
+def test_the_follower_on_another_host_holds_its_column_and_the_flight_is_the_one_host_flight(
+        flight, tmp_path) -> None:
+    f = flight(split_pair(tmp_path), hosts=True, port_offset=PORT_OFFSET, hold_at_s=0.0)
+    base, field = f.swarms
+    assert (base.part.name, field.part.name) == ("base", "field")
+    assert base.master is not None and field.master is None, "one clock, on base"
+    assert [c.name for c in field.children] == ["sitl-2", "autopilot-2"]
+    # The client listens on 127.0.0.2 alone: its HEARTBEAT came because field sends there.
+    c2 = f.client(2)
+    assert c2.conn.port.getsockname()[0] == GCS_ADDR and c2.heartbeat.get_srcSystem() == 2
+
+    split = _fly(f, 120.0)
+    assert abs(field.sim_time() - 120.0) < 0.2, "field follows base's clock"
+    # Column behind the lead, l_d = 30 m: settled once the start offset (32 m) has closed.
+    f.assert_formation_holds(2, window_s=(60.0, 120.0), distance_pct=5.0, bearing_deg=5.0, logs=split)
+
+    one = flight(PAIR, port_offset=PORT_OFFSET + 2000, hold_at_s=0.0)
+    whole = _fly(one, 35.0)
+    for i in (1, 2):
+        (ta, pa), (tb, pb) = ((lg.track.t_s, lg.track.p_ned_m) for lg in (split[i], whole[i]))
+        common, ia, ib = np.intersect1d(ta[ta <= 35.0], tb, return_indices=True)
+        assert len(common) >= 0.95 * len(tb) and common[-1] >= 34.0, (i, len(common), len(tb))
+        assert np.linalg.norm(pb[-1, :2] - pb[0, :2]) > 30.0, f"airship {i} hardly moved"
+        diff = np.linalg.norm(pa[ia] - pb[ib], axis=1)
+        assert diff.max() == 0.0, (f"airship {i}: the split flight parts from the one-host flight by "
+                                   f"{diff.max():.3g} m at t = {common[np.argmax(diff)]:.1f} s")
+
+
+def test_the_other_host_ends_when_the_clock_host_stops(flight, tmp_path) -> None:
+    import time
+
+    f = flight(split_pair(tmp_path), hosts=True, port_offset=PORT_OFFSET, hold_at_s=0.0)
+    base, field = f.swarms
+    f.run_until(2.0)
+    assert not field.finished()
+    base.stop()
+    deadline = time.monotonic() + 10.0
+    while not field.finished() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert field.finished(), "field's processes did not leave when base's clock ended"
+    assert [c.proc.returncode for c in field.children] == [0, 0]
+    field.check_children()   # processes that left with the clock are not a crash
