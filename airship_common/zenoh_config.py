@@ -41,6 +41,11 @@ LEASE_ENV = "AIRSHIP_ZENOH_LEASE_MS"
 sets it for its children from the scenario's `bus.lease_ms`, so every process of a swarm (and
 its router) uses the same lease."""
 DEFAULT_CONNECT_TIMEOUT_MS = 10_000
+CREDENTIALS_ENV = "AIRSHIP_ZENOH_CREDENTIALS"
+"""Environment variable: a file of ``user:password`` lines. Client and peer sessions opened
+without explicit credentials present its first line; peers also accept only its lines. The
+launcher sets it for its children from the scenario's `bus.credentials_file` (the path, never
+the password, is on the environment)."""
 
 _ENDPOINT_RE = re.compile(r"^(tcp|tls|udp|quic|ws)/(\[[0-9A-Fa-f:]+\]|[A-Za-z0-9_.\-]+):(\d{1,5})$")
 
@@ -79,6 +84,37 @@ class UserPassword(BaseModel):
 
     user: str = Field(min_length=1)
     password: str = Field(min_length=1)
+
+
+def read_credentials(path: str | Path) -> UserPassword:
+    """The first ``user:password`` line of a credentials file (Zenoh's usrpwd dictionary format;
+    blank lines and ``#`` comments skipped). Raises ValueError naming the file and line."""
+    p = Path(path)
+    try:
+        lines = p.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise ValueError(f"{p}: cannot read credentials: {exc.strerror or exc}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{p}: not a UTF-8 text file") from None
+    first: UserPassword | None = None
+    for n, line in enumerate(lines, 1):
+        text = line.strip()
+        if not text or text.startswith("#"):
+            continue
+        user, sep, password = text.partition(":")
+        if not sep or not user or not password:
+            raise ValueError(f"{p}: line {n}: expected 'user:password'")
+        if first is None:
+            first = UserPassword(user=user, password=password)
+    if first is None:
+        raise ValueError(f"{p}: no 'user:password' line")
+    return first
+
+
+def default_credentials_file() -> Path | None:
+    """$AIRSHIP_ZENOH_CREDENTIALS as a path, else None."""
+    text = os.environ.get(CREDENTIALS_ENV, "").strip()
+    return Path(text) if text else None
 
 
 class BusConfig(BaseModel):
@@ -232,7 +268,7 @@ def client_config(
     notes/zenoh.md 2.4) and re-declares its subscriptions by itself. ``lease_ms`` None:
     `default_lease_ms()`.
     """
-    return _connected_config("client", connect_endpoints, [], lease_ms, connect_timeout_ms, auth)
+    return _connected_config("client", connect_endpoints, [], lease_ms, connect_timeout_ms, auth, None)
 
 
 def peer_config(
@@ -242,10 +278,13 @@ def peer_config(
     lease_ms: int | None = None,
     connect_timeout_ms: int = DEFAULT_CONNECT_TIMEOUT_MS,
     auth: UserPassword | None = None,
+    credentials_file: str | Path | None = None,
 ) -> zenoh.Config:
     """Config of a peer session: connected to the router(s) at ``connect_endpoints`` like a
     client, and listening on ``listen`` (loopback, a port the OS picks) so that the other peers
     behind the same router, told of it by the router's gossip, link to it directly.
+    ``credentials_file`` (default $AIRSHIP_ZENOH_CREDENTIALS): the other peers must present one
+    of its lines (with usrpwd on the router, peers without it never linked to each other).
 
     Data between two peers goes over their direct link, one hop instead of two through the
     router; a router does not forward between peers (notes/zenoh.md 2.2), so whoever relies on
@@ -253,15 +292,21 @@ def peer_config(
     peers through the router as before.
     """
     return _connected_config("peer", connect_endpoints, [_check_endpoint(listen)], lease_ms,
-                             connect_timeout_ms, auth)
+                             connect_timeout_ms, auth, credentials_file)
 
 
 def _connected_config(mode: str, connect_endpoints: str | Sequence[str], listen: list[str],
-                      lease_ms: int | None, connect_timeout_ms: int, auth: UserPassword | None) -> zenoh.Config:
+                      lease_ms: int | None, connect_timeout_ms: int, auth: UserPassword | None,
+                      credentials_file: str | Path | None) -> zenoh.Config:
     eps = _as_list(connect_endpoints)
     if not eps:
         raise ValueError(f"{mode}_config needs at least one router endpoint")
+    creds = credentials_file if credentials_file is not None else default_credentials_file()
+    if auth is None and creds is not None:
+        auth = read_credentials(creds)
     conf = _common(default_lease_ms() if lease_ms is None else lease_ms, auth)
+    if mode == "peer" and creds is not None:
+        conf["transport"]["auth"]["usrpwd"]["dictionary_file"] = str(creds)
     conf["mode"] = mode
     conf["connect"] = {
         "endpoints": eps,

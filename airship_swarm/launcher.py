@@ -32,7 +32,8 @@ import zenoh
 
 from airship_common.bus import SwarmBus
 from airship_common.lockstep import LockstepError, LockstepMaster, LockstepWatcher
-from airship_common.zenoh_config import LEASE_ENV, loopback_of, open_router, router_config
+from airship_common.zenoh_config import (CREDENTIALS_ENV, LEASE_ENV, loopback_of, open_router, read_credentials,
+                                         router_config)
 from airship_sitl.links.ports import default_ports
 from airship_swarm.scenario import Scenario, ScenarioError
 from airship_swarm.world import WorldRelay
@@ -185,12 +186,14 @@ class Swarm:
 
     def _router_config(self) -> zenoh.Config:
         """The router's zenoh.Config: the scenario's bus.config_file if any, with this swarm's
-        mode, listen and connect endpoints, lease and scouting written over it (settings every
-        session must match, such as user/password or TLS, would lock out the children:
+        mode, listen and connect endpoints, lease, scouting and bus.credentials_file written
+        over it (TLS in the file would lock out the children, which connect over plain TCP:
         docs/scenarios.md, bus)."""
         bus = self.scenario.bus
+        creds = bus.credentials_file if bus is not None else None
         conf = router_config(self.router_listen, connect_routers=self.router_connect,
-                             lease_ms=self.scenario.lease_ms)
+                             lease_ms=self.scenario.lease_ms,
+                             auth=None if creds is None else read_credentials(creds), credentials_file=creds)
         if bus is None or bus.config_file is None:
             return conf
         try:
@@ -199,7 +202,7 @@ class Swarm:
             raise ScenarioError(self.scenario.source or "<scenario>", [ConfigIssue(
                 "bus.config_file", f"{bus.config_file} is not a Zenoh config: {exc}")]) from None
         for key in ("mode", "listen", "connect", "scouting/multicast/enabled", "scouting/delay",
-                    "transport/link/tx/lease"):
+                    "transport/link/tx/lease", *(("transport/auth/usrpwd",) if creds is not None else ())):
             try:
                 base.insert_json5(key, conf.get_json(key))
             except zenoh.ZError:
@@ -239,9 +242,14 @@ class Swarm:
         return argv
 
     def child_env(self) -> dict[str, str]:
-        """Environment of every child: MAVLink 2, unbuffered output, and the scenario's Zenoh
-        lease (AIRSHIP_ZENOH_LEASE_MS, read by airship_common.zenoh_config)."""
-        return dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1", **{LEASE_ENV: str(self.scenario.lease_ms)})
+        """Environment of every child: MAVLink 2, unbuffered output, the scenario's Zenoh lease
+        and credentials file (AIRSHIP_ZENOH_LEASE_MS, AIRSHIP_ZENOH_CREDENTIALS, read by
+        airship_common.zenoh_config)."""
+        env = dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1", **{LEASE_ENV: str(self.scenario.lease_ms)})
+        bus = self.scenario.bus
+        if bus is not None and bus.credentials_file is not None:
+            env[CREDENTIALS_ENV] = str(bus.credentials_file)
+        return env
 
     def _spawn(self, argv: list[str], name: str) -> Child:
         log_path = self.opts.run_dir / "logs" / f"{name}.log"

@@ -32,7 +32,7 @@ from pydantic import (
 )
 
 from airship_common.config import ConfigError, load_yaml_model
-from airship_common.zenoh_config import DEFAULT_LEASE_MS, LEASE_MS_MAX, LEASE_MS_MIN
+from airship_common.zenoh_config import DEFAULT_LEASE_MS, LEASE_MS_MAX, LEASE_MS_MIN, read_credentials
 from airship_sitl.environment.config import WindConfig
 from airship_sitl.physics.params import AirshipModelCfg
 from autopilot.formation import FormationError, FormationMatrix
@@ -370,8 +370,11 @@ class BusSpec(_Strict):
 
     router_listen: endpoints this host's router listens on, e.g. "tcp/0.0.0.0:7447".
     router_connect: other hosts' routers to connect to, e.g. "tcp/10.0.0.2:7447".
-    config_file: optional Zenoh JSON5 config for the router (e.g. user/password or TLS),
-        relative to the scenario file or absolute.
+    config_file: optional Zenoh JSON5 config for the router (e.g. TLS), relative to the
+        scenario file or absolute.
+    credentials_file: optional file of 'user:password' lines (relative or absolute): the
+        router accepts only sessions presenting one of them, and every session the launcher
+        opens or starts, and the router towards other routers, presents the first.
     lease_ms: Zenoh link lease (ms, 200..60000, default 2000) of the router and of every
         process the launcher starts: a session that sends nothing for this long (a hung or
         starved process) is declared gone. Large swarms on few cores need more, so that
@@ -387,6 +390,7 @@ class BusSpec(_Strict):
     router_listen: list[str] = Field(default_factory=list)
     router_connect: list[str] = Field(default_factory=list)
     config_file: Path | None = None
+    credentials_file: Path | None = None
     lease_ms: int = Field(default=DEFAULT_LEASE_MS, ge=LEASE_MS_MIN, le=LEASE_MS_MAX)
     formation_links: Literal["auto", "direct", "router"] = "auto"
     hosts: list[HostSpec] = Field(default_factory=list)
@@ -417,15 +421,18 @@ class BusSpec(_Strict):
 
     _endpoints = field_validator("router_listen", "router_connect")(_check_endpoints)
 
-    @field_validator("config_file")
+    @field_validator("config_file", "credentials_file")
     @classmethod
-    def _config_exists(cls, v: Path | None, info: ValidationInfo) -> Path | None:
+    def _file_exists(cls, v: Path | None, info: ValidationInfo) -> Path | None:
         if v is None:
             return None
         base = Path((info.context or {}).get("scenario_dir", "."))
         p = v if v.is_absolute() else base / v
+        what = "Zenoh config" if info.field_name == "config_file" else "credentials"
         if not p.is_file():
-            raise ValueError(f"Zenoh config file not found: {p}")
+            raise ValueError(f"{what} file not found: {p}")
+        if info.field_name == "credentials_file":
+            read_credentials(p)   # ValueError naming the file and line
         return p.resolve()
 
 

@@ -1,6 +1,7 @@
 """`airship-gcs`: the ground station on the command line, over MAVLink and Zenoh only.
 
-    airship-gcs [--endpoints FILE] [--bus tcp/HOST:PORT]... [--swarm ID] [--mavlink ID=URL]... CMD
+    airship-gcs [--endpoints FILE]... [--bus tcp/HOST:PORT]... [--swarm ID] [--mavlink ID=URL]...
+                [--credentials FILE] CMD
     airship-gcs formations FILE [--initial NAME] [--no-local-check]
     airship-gcs mission FILE [--airship ID]
     airship-gcs start
@@ -90,6 +91,13 @@ def _common(p: argparse.ArgumentParser, suppress: bool) -> None:
         "or replaces the map's)",
     )
     p.add_argument(
+        "--credentials",
+        default=d,
+        metavar="FILE",
+        help="Zenoh user/password: the first 'user:password' line of FILE (a swarm whose scenario "
+        "has bus.credentials_file; default $AIRSHIP_ZENOH_CREDENTIALS)",
+    )
+    p.add_argument(
         "--timeout",
         type=_positive,
         default=argparse.SUPPRESS if suppress else 10.0,
@@ -159,7 +167,7 @@ def _endpoints(a: argparse.Namespace):
     from ground_station.endpoints import EndpointError, resolve
 
     try:
-        return resolve(a.endpoints, a.bus, a.swarm, a.mavlink)
+        return resolve(a.endpoints, a.bus, a.swarm, a.mavlink, a.credentials)
     except EndpointError as exc:
         raise BadInput(str(exc)) from None
 
@@ -174,9 +182,10 @@ def open_bus(ep, timeout_s: float) -> Iterator:
     from ground_station.mavlink_client import GcsError
 
     try:
-        session = zenoh.open(client_config(list(ep.bus), connect_timeout_ms=int(timeout_s * 1000)))
+        session = zenoh.open(client_config(list(ep.bus), connect_timeout_ms=int(timeout_s * 1000), auth=ep.auth))
     except zenoh.ZError as exc:
-        raise GcsError(f"cannot reach the Zenoh router at {', '.join(ep.bus)}: {exc}") from None
+        raise GcsError(f"cannot reach the Zenoh router at {', '.join(ep.bus)} (a router that wants "
+                       f"credentials refuses others the same way: --credentials): {exc}") from None
     bus = SwarmBus(session, ep.swarm_id)
     try:
         yield bus

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from airship_common.bus import check_swarm_id
-from airship_common.zenoh_config import _check_endpoint
+from airship_common.zenoh_config import UserPassword, _check_endpoint, read_credentials
 
 DEFAULT_ROUTER = "tcp/127.0.0.1:7447"
 DEFAULT_SWARM = "default"
@@ -31,6 +31,8 @@ class SwarmEndpoints:
     airships: dict[int, str] = field(default_factory=dict)
     bus: tuple[str, ...] = (DEFAULT_ROUTER,)
     swarm_id: str = DEFAULT_SWARM
+    auth: UserPassword | None = None
+    """Zenoh credentials (--credentials); None: $AIRSHIP_ZENOH_CREDENTIALS, else none."""
 
     def url(self, airship_id: int) -> str:
         try:
@@ -104,6 +106,7 @@ def resolve(
     bus: Sequence[str] | None,
     swarm_id: str | None,
     mavlink: Sequence[str] | None,
+    credentials: str | None = None,
 ) -> SwarmEndpoints:
     """The files' values, then the command line's: --bus replaces the router, --swarm the swarm
     id, --mavlink ID=URL adds or replaces one airship's URL.
@@ -142,4 +145,10 @@ def resolve(
     except ValueError as exc:
         where = "--swarm" if swarm_id else f"{first}: swarm_id"
         raise EndpointError(f"{where}: {exc}") from None
-    return SwarmEndpoints(dict(sorted(ships.items())), eps, sid)
+    auth = None
+    if credentials is not None:
+        try:
+            auth = read_credentials(credentials)
+        except ValueError as exc:
+            raise EndpointError(f"--credentials: {exc}") from None
+    return SwarmEndpoints(dict(sorted(ships.items())), eps, sid, auth)

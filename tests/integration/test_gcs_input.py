@@ -197,6 +197,10 @@ def test_bad_endpoints_and_flags(tmp_path: Path) -> None:
     assert p.returncode == 2 and "--bus: bad Zenoh endpoint '127.0.0.1:7447'" in p.stderr
     p = gcs("start")
     assert p.returncode == 2 and "no airships known" in p.stderr
+    creds = tmp_path / "users.txt"
+    creds.write_text("swarm s3cret\n")
+    p = gcs("status", "--bus", "tcp/127.0.0.1:7447", "--credentials", str(creds))
+    assert p.returncode == 2 and f"--credentials: {creds}: line 1: expected 'user:password'" in p.stderr, p.stderr
 
 
 def test_the_endpoint_maps_of_several_hosts_are_merged(tmp_path: Path) -> None:

@@ -13,7 +13,7 @@ import pytest
 import yaml
 import zenoh
 
-from airship_common.zenoh_config import client_config, free_tcp_port, open_router, router_config
+from airship_common.zenoh_config import UserPassword, client_config, free_tcp_port, open_router, router_config
 from airship_swarm.launcher import Swarm, SwarmOptions
 from airship_swarm.scenario import ScenarioError, load_scenario
 
@@ -120,3 +120,47 @@ def test_a_router_started_before_the_one_it_connects_to_links_when_that_one_come
         with open_router(router_config(f"tcp/127.0.0.1:{other}"), store=False) as later:
             assert _eventually(lambda: str(first.zid()) in {str(z) for z in later.info.routers_zid()}, 10.0), \
                 "the router that started first never linked"
+
+
+def test_a_credentials_file_that_is_not_user_password_lines_names_the_key_and_line(tmp_path) -> None:
+    creds = tmp_path / "users.txt"
+    creds.write_text("# the swarm's users\nswarm:s3cret\nno-colon-here\n")
+    p = _scenario(tmp_path, {"credentials_file": str(creds)})
+    with pytest.raises(ScenarioError) as e:
+        load_scenario(p)
+    assert "bus.credentials_file" in str(e.value) and f"{creds}: line 3: expected 'user:password'" in str(e.value)
+    creds.write_text("# nobody\n")
+    with pytest.raises(ScenarioError, match="no 'user:password' line"):
+        load_scenario(p)
+
+
+@pytest.mark.slow
+def test_with_a_credentials_file_the_swarm_flies_and_a_session_without_them_is_refused(tmp_path) -> None:
+    """The router accepts only the file's users; the launcher's children (SITL clients, formation
+    modules linked to each other as peers) present its first line and step the clock; the ground
+    station gets in with --credentials and is refused without."""
+    import subprocess
+    import sys
+
+    creds = tmp_path / "users.txt"
+    creds.write_text("swarm:s3cret\nops:other\n")
+    here = free_tcp_port()
+    sc = load_scenario(_scenario(tmp_path, {"router_listen": [f"tcp/127.0.0.1:{here}"],
+                                            "credentials_file": str(creds)}, PAIR))
+    assert sc.formation_links_direct                      # the modules' mesh authenticates too
+    with Swarm(sc, SwarmOptions(run_dir=tmp_path / "run", port_offset=4300)) as sw:
+        sw.start(hold_at_s=0.0)
+        assert sw.run_until(1.0) >= 1.0                   # every process of the swarm got in
+        with pytest.raises(zenoh.ZError):
+            zenoh.open(client_config(sw.endpoint, connect_timeout_ms=1500))
+        with zenoh.open(client_config(sw.endpoint, connect_timeout_ms=1500,
+                                      auth=UserPassword(user="ops", password="other"))):
+            pass
+        sw.run_free()
+        gcs = [str(Path(sys.executable).parent / "airship-gcs"), "--bus", sw.endpoint, "--timeout", "3",
+               "formations", str(PAIR)]
+        ok = subprocess.run([*gcs[:1], "--credentials", str(creds), *gcs[1:]], capture_output=True, text=True,
+                            timeout=60)
+        assert ok.returncode == 0 and "accepted by every airship" in ok.stdout, ok.stdout + ok.stderr
+        refused = subprocess.run(gcs, capture_output=True, text=True, timeout=60)
+        assert refused.returncode == 1 and "cannot reach the Zenoh router" in refused.stderr, refused.stderr

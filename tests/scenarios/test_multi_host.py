@@ -25,8 +25,9 @@ GCS_ADDR = "127.0.0.2"   # the ground station's machine, as field's airships see
 pytestmark = pytest.mark.slow
 
 
-def split_pair(tmp_path: Path) -> Path:
-    """pair_column with the lead on host base (clock) and the follower on host field."""
+def split_pair(tmp_path: Path, credentials: str | None = None) -> Path:
+    """pair_column with the lead on host base (clock) and the follower on host field; with
+    credentials ('user:password' lines) the routers and every session authenticate."""
     d = yaml.safe_load(PAIR.read_text())
     base_port, field_port = free_tcp_port(), free_tcp_port()
     d["bus"] = {"hosts": [
@@ -35,6 +36,9 @@ def split_pair(tmp_path: Path) -> Path:
         {"name": "field", "airships": [2], "router_listen": [f"tcp/127.0.0.1:{field_port}"],
          "router_connect": [f"tcp/127.0.0.1:{base_port}"], "mavlink_to": GCS_ADDR},
     ]}
+    if credentials is not None:
+        (tmp_path / "users.txt").write_text(credentials)
+        d["bus"]["credentials_file"] = "users.txt"
     for a in d["airships"]:
         a["model"] = str(REPO_ROOT / "configs" / "airships" / a["model"])
     p = tmp_path / "pair_split.yaml"
@@ -80,11 +84,14 @@ def test_the_follower_on_another_host_holds_its_column_and_the_flight_is_the_one
 
 
 def test_the_other_host_ends_when_the_clock_host_stops(flight, tmp_path) -> None:
+    """With a credentials file: the routers authenticate to each other, every process to its
+    router, and the clock still spans both hosts."""
     import time
 
-    f = flight(split_pair(tmp_path), hosts=True, port_offset=PORT_OFFSET, hold_at_s=0.0)
+    f = flight(split_pair(tmp_path, "swarm:s3cret\n"), hosts=True, port_offset=PORT_OFFSET, hold_at_s=0.0)
     base, field = f.swarms
     f.run_until(2.0)
+    assert field.watcher.ticks_seen > 0
     assert not field.finished()
     base.stop()
     deadline = time.monotonic() + 10.0
