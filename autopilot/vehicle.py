@@ -18,8 +18,10 @@ from typing import Optional
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
+from airship_common.mavlink2 import mavlink2_connection
 from airship_common.geodesy import NedFrame
 from airship_common.mavframes import decode_frames, read_datagrams, sender_of, split_frames
+from airship_common.mavlink2 import mavlink2_connection
 from airship_common.mavlink_ids import FORMATION_MODULE_COMPONENT_ID, FC_COMPONENT_ID
 
 POSITION_MESSAGES = ("GLOBAL_POSITION_INT", "ATTITUDE", "LOCAL_POSITION_NED")
@@ -145,8 +147,8 @@ class VehicleLink:
 
     def __init__(self, url: str, sysid: int, *, source_component: int = FORMATION_MODULE_COMPONENT_ID) -> None:
         self.sysid = sysid
-        self.conn = mavutil.mavlink_connection(url, source_system=sysid, source_component=source_component,
-                                               dialect="common", autoreconnect=True)
+        self.conn = mavlink2_connection(url, source_system=sysid, source_component=source_component,
+                                        autoreconnect=True)
         self.conn.mav.robust_parsing = True
         self._datagrams = isinstance(self.conn, mavutil.mavudp)
         self.rx_dropped = 0

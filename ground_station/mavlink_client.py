@@ -18,6 +18,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 from airship_common.mavframes import decode_frame, read_datagrams, sender_of, split_frames
+from airship_common.mavlink2 import mavlink2_connection
 from airship_common.mavlink_ids import FC_COMPONENT_ID, GCS_SYSTEM_ID
 
 if TYPE_CHECKING:
@@ -101,8 +102,7 @@ class VehicleClient:
     def __init__(self, url: str, sysid: int, *, source_system: int = GCS_SYSTEM_ID,
                  heartbeat_timeout_s: float = 15.0) -> None:
         self.sysid = sysid
-        self.conn = mavutil.mavlink_connection(url, source_system=source_system, source_component=190,
-                                               dialect="common")
+        self.conn = mavlink2_connection(url, source_system=source_system, source_component=190)
         self.conn.mav.robust_parsing = True
         self._datagrams = isinstance(self.conn, mavutil.mavudp)
         self._rx: deque[Any] = deque()
