@@ -994,6 +994,12 @@ class LockstepWatcher:
         with self._cond:
             return self._stopped or (self._master_seen and not self._masters)
 
+    @property
+    def vanished(self) -> bool:
+        """Whether the master's token went without a stop (LockstepMaster.stop) before it."""
+        with self._cond:
+            return self._master_seen and not self._masters and not self._stopped
+
     def members(self) -> frozenset[str]:
         """Names of the participants whose liveliness tokens are present."""
         with self._cond:

@@ -140,6 +140,10 @@ def cmd_launch(a) -> int:
         finally:
             board.close()
         if swarm.finished():
+            if swarm.clock_vanished:
+                print(f"airship-swarm: the clock of host {swarm.clock_host!r} vanished without ending "
+                      "the run (its launcher killed, or the link to it lost)", file=sys.stderr)
+                return 1
             print(f"airship-swarm: host {swarm.clock_host!r} ended the run", file=sys.stderr)
     return 0
 

@@ -306,11 +306,18 @@ class Swarm:
         return next(h for h in self.scenario.host_names if self.scenario.host_part(h).runs_clock)
 
     def finished(self) -> bool:
-        """On a host without the clock: the clock's host ended the run and every process here
-        has left it. Always False on the clock's host (it ends the run)."""
+        """On a host without the clock: the clock's host ended the run (or vanished: see
+        ``clock_vanished``) and every process here has left it. Always False on the clock's
+        host (it ends the run)."""
         if self.watcher is None or not self.watcher.ended:
             return False
         return all(c.proc is None or c.proc.poll() is not None for c in self.children)
+
+    @property
+    def clock_vanished(self) -> bool:
+        """On a host without the clock: the clock's master went without ending the run (its
+        launcher was killed, its host or the link to it lost)."""
+        return self.watcher is not None and self.watcher.vanished
 
     def check_children(self) -> None:
         """Raise RuntimeError naming the first child that exited, with the tail of its log
@@ -388,6 +395,10 @@ class Swarm:
             self._clock_cv.notify_all()
         if self._clock_thread is not None:
             self._clock_thread.join(timeout=2.0)
+        if self.master is not None:
+            # Said before the master's token goes: other hosts tell an end from a crash.
+            with contextlib.suppress(zenoh.ZError):
+                self.master.stop()
         for c in self.children:
             if c.proc is not None and c.proc.poll() is None:
                 c.proc.send_signal(signal.SIGTERM)

@@ -49,7 +49,9 @@ class StatusBoard:
         if stats is not None and stats.wall_time_s > 0:
             title += f"  ({stats.achieved_speedup:.1f}x)"
         if sw.watcher is not None:
-            state = "running" if sw.watcher.master_running else ("ended" if sw.watcher.ended else "not started")
+            w = sw.watcher
+            state = ("running" if w.master_running else "vanished" if w.vanished
+                     else "ended" if w.ended else "not started")
             title += f"  (clock on host {sw.clock_host}: {state})"
         t = Table(title=title)
         for col in ("airship", "mode", "armed", "role", "formation", "leader", "dist err m", "bearing err deg", "link"):

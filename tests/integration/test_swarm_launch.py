@@ -84,14 +84,13 @@ def test_a_crashed_child_stops_the_whole_swarm(tmp_path) -> None:
     assert not any(_alive(p) for p in kids)
 
 
-def test_a_swarm_over_two_hosts_is_two_launches_under_one_clock(tmp_path) -> None:
-    """`launch --host` on each host (here both on this machine): the field host first, its
-    airship waits for the clock; the ground station sees the whole swarm through both endpoint
-    maps; when the clock's host stops, the other ends by itself (exit 0), leaving no process."""
+def _split_launches(tmp_path: Path):
+    """Start `launch --host field` (first: its airship waits for the clock) and `launch --host
+    base` of pair_column split over two hosts; returns (scenario, field, base, their endpoint
+    maps, field's children)."""
     import yaml
 
     from airship_common.zenoh_config import free_tcp_port
-    from ground_station.cli import main as gcs_main
 
     d = yaml.safe_load(PAIR.read_text())
     base_port, field_port = free_tcp_port(), free_tcp_port()
@@ -112,25 +111,40 @@ def test_a_swarm_over_two_hosts_is_two_launches_under_one_clock(tmp_path) -> Non
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=REPO)
         return proc, eps
 
-    whole = subprocess.run([sys.executable, "-m", "airship_swarm.cli", "launch", str(sc)],
-                           capture_output=True, text=True, cwd=REPO, timeout=60)
-    assert whole.returncode == 2 and "give --host NAME" in whole.stderr and "base, field" in whole.stderr
+    def wait_up(proc: subprocess.Popen, eps: Path, deadline: float) -> None:
+        while not eps.exists():
+            assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+            assert time.time() < deadline, f"{eps.stem} never came up"
+            time.sleep(0.2)
 
+    deadline = time.time() + 60
     field, field_eps = launch("field")
-    base = None
+    wait_up(field, field_eps, deadline)
+    field_kids = _children(field.pid)
+    base, base_eps = launch("base")
+    wait_up(base, base_eps, deadline)
+    return sc, field, base, base_eps, field_eps, field_kids
+
+
+def _kill(*procs: subprocess.Popen) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+def test_a_swarm_over_two_hosts_is_two_launches_under_one_clock(tmp_path) -> None:
+    """`launch --host` on each host (here both on this machine): the field host first, its
+    airship waits for the clock; the ground station sees the whole swarm through both endpoint
+    maps; when the clock's host stops, the other ends by itself (exit 0), leaving no process."""
+    from ground_station.cli import main as gcs_main
+
+    sc, field, base, base_eps, field_eps, field_kids = _split_launches(tmp_path)
     try:
-        deadline = time.time() + 60
-        while not field_eps.exists():
-            assert field.poll() is None, field.stderr.read().decode()[-2000:]
-            assert time.time() < deadline, "field never came up"
-            time.sleep(0.2)
-        field_kids = _children(field.pid)
+        refused = subprocess.run([sys.executable, "-m", "airship_swarm.cli", "launch", str(sc)],
+                                 capture_output=True, text=True, cwd=REPO, timeout=60)
+        assert refused.returncode == 2 and "give --host NAME" in refused.stderr and "base, field" in refused.stderr
         assert len(field_kids) == 2
-        base, base_eps = launch("base")
-        while not base_eps.exists():
-            assert base.poll() is None, base.stderr.read().decode()[-2000:]
-            assert time.time() < deadline, "base never came up"
-            time.sleep(0.2)
         assert json.loads(field_eps.read_text())["clock_host"] == "base"
         out = io.StringIO()
         with contextlib.redirect_stdout(out):
@@ -142,7 +156,16 @@ def test_a_swarm_over_two_hosts_is_two_launches_under_one_clock(tmp_path) -> Non
         assert "host 'base' ended the run" in field.stderr.read().decode()
         assert not any(_alive(p) for p in field_kids)
     finally:
-        for p in (field, base):
-            if p is not None and p.poll() is None:
-                p.kill()
-                p.wait()
+        _kill(field, base)
+
+
+def test_the_other_host_exits_1_when_the_clock_host_is_killed(tmp_path) -> None:
+    _sc, field, base, _be, _fe, field_kids = _split_launches(tmp_path)
+    try:
+        base.kill()                     # SIGKILL: no stop is said; its children die with it
+        base.wait()
+        assert field.wait(timeout=30) == 1
+        assert "the clock of host 'base' vanished" in field.stderr.read().decode()
+        assert not any(_alive(p) for p in field_kids)
+    finally:
+        _kill(field, base)

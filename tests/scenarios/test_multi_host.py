@@ -98,5 +98,6 @@ def test_the_other_host_ends_when_the_clock_host_stops(flight, tmp_path) -> None
     while not field.finished() and time.monotonic() < deadline:
         time.sleep(0.1)
     assert field.finished(), "field's processes did not leave when base's clock ended"
+    assert not field.clock_vanished, "base said it ended the run"
     assert [c.proc.returncode for c in field.children] == [0, 0]
     field.check_children()   # processes that left with the clock are not a crash
