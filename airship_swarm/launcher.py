@@ -61,6 +61,11 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
         return int(s.getsockname()[1])
 
 
+def participant_names(airships) -> set[str]:
+    """The lockstep participants of these airships: ``sitl-<id>`` and ``autopilot-<id>``."""
+    return {n for a in airships for n in (f"sitl-{a.id}", f"autopilot-{a.id}")}
+
+
 def wind_config_of(scenario: Scenario) -> dict:
     """The scenario's wind (an airship_sitl.environment.WindConfig) as environment-file keys."""
     return scenario.wind.model_dump(mode="json", exclude_none=True)
@@ -134,7 +139,9 @@ class Swarm:
 
     def start(self, timeout_s: float = 60.0, hold_at_s: Optional[float] = None) -> None:
         """Start the router, the master and every child; the clock then runs freely, or, with
-        hold_at_s (sim s), runs to hold_at_s and holds there until run_until / run_free."""
+        hold_at_s (sim s), runs to hold_at_s and holds there until run_until / run_free. On a
+        host without the clock: the router and this host's children, no master (hold_at_s is
+        the clock host's to give); returns when the children are on the bus."""
         o = self.opts
         if hold_at_s is not None:
             self._pause_at = float(hold_at_s)
@@ -143,12 +150,10 @@ class Swarm:
         session = self._stack.enter_context(open_router(self._router_config()))
         self.bus = SwarmBus(session, o.swarm_id)
         self._stack.callback(self.bus.close)
-        own = {n for a in self.airships for n in (f"sitl-{a.id}", f"autopilot-{a.id}")}
         if self.part.runs_clock:
             self.world = WorldRelay(self.quantum_s)
-            names = {n for a in self.scenario.airships for n in (f"sitl-{a.id}", f"autopilot-{a.id}")}
-            self.master = LockstepMaster(self.bus, names, self.quantum_s, o.speedup,
-                                         ack_timeout_s=30.0, start_timeout_s=timeout_s,
+            self.master = LockstepMaster(self.bus, participant_names(self.scenario.airships), self.quantum_s,
+                                         o.speedup, ack_timeout_s=30.0, start_timeout_s=timeout_s,
                                          on_participant_lost=self._on_lost if o.tolerate_lost else None,
                                          phases=LOCKSTEP_PHASES, two_phase=False,
                                          tick_payload=self.world.tick_payload,
@@ -168,7 +173,7 @@ class Swarm:
             # (they register with that host's master whenever it runs).
             while True:
                 self.check_children()
-                missing = self.watcher.wait_for_members(own, 0.5)
+                missing = self.watcher.wait_for_members(participant_names(self.airships), 0.5)
                 if not missing:
                     return
                 if time.monotonic() > deadline:
