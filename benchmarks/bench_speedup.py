@@ -17,12 +17,16 @@ JSON with
   fixed workload, lower is faster): a rough sign of the host's state, which moved the same
   code's speed-up between 22.8x and 36.5x (benchmarks/README.md, session 6);
 - whether the scenario passed (a fast but failed flight is no result);
+- with ``--two-hosts``: the scenario split as a swarm over two hosts would fly it, on this
+  machine (bus.hosts: the lead and the clock on one launcher, the other airships on a second with
+  its own router, linked router to router; the formation modules are then clients of their
+  routers, not peers): what spanning hosts costs before any network does;
 - with ``--profile DIR``: every child runs under cProfile (AIRSHIP_PROFILE_DIR) and the top
   functions by own time per process type are added. Profiling slows the run; its speed-up is
   printed but is not the benchmark's figure.
 
     .venv/bin/python benchmarks/bench_speedup.py [--scenario configs/scenarios/paper_fig7.yaml]
-        [--profile /tmp/prof] [--out /tmp/bench_speedup] [--port-offset 16000]
+        [--profile /tmp/prof] [--out /tmp/bench_speedup] [--port-offset 16000] [--two-hosts]
 """
 
 from __future__ import annotations
@@ -106,7 +110,38 @@ def top_costs(prof_dir: Path, top: int = 12) -> dict:
     return out
 
 
-def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | None) -> dict:
+def split_over_two_hosts(scenario_path: Path, out_dir: Path) -> Path:
+    """A copy of the scenario with bus.hosts: 'base' (the lead, the clock) and 'field' (the
+    other airships), each router on its own loopback port, field's connected to base's."""
+    import yaml
+
+    from airship_common.zenoh_config import free_tcp_port
+    from airship_swarm.scenario import AIRSHIP_MODELS_DIR
+
+    sc = load(scenario_path)
+    d = yaml.safe_load(scenario_path.read_text())
+    base, field = free_tcp_port(), free_tcp_port()
+    d["bus"] = {**d.get("bus", {}), "hosts": [
+        {"name": "base", "airships": [sc.lead_id], "clock": True, "router_listen": [f"tcp/127.0.0.1:{base}"]},
+        {"name": "field", "airships": [i for i in sc.airship_ids if i != sc.lead_id],
+         "router_listen": [f"tcp/127.0.0.1:{field}"], "router_connect": [f"tcp/127.0.0.1:{base}"]}]}
+    for a in d["airships"]:
+        a["model"] = str((AIRSHIP_MODELS_DIR / a["model"]).resolve())
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{scenario_path.stem}_two_hosts.yaml"
+    path.write_text(yaml.safe_dump(d, sort_keys=False))
+    return path
+
+
+class _Swarms:
+    """The launchers of a split run as one for sample_swarm: every child of each."""
+
+    def __init__(self, swarms) -> None:
+        self.children = [c for sw in swarms for c in sw.children]
+
+
+def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | None,
+        two_hosts: bool = False) -> dict:
     from airship_swarm.launcher import Swarm, SwarmOptions
     from airship_swarm.report import build_report
     from airship_swarm.run import fly
@@ -118,6 +153,8 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
         os.environ["AIRSHIP_PROFILE_DIR"] = str(profile)
     else:
         os.environ.pop("AIRSHIP_PROFILE_DIR", None)
+    if two_hosts:
+        scenario_path = split_over_two_hosts(scenario_path, out_dir)
     sc = load(scenario_path)
     out_dir.mkdir(parents=True, exist_ok=True)
     tlogs = out_dir / "tlogs"
@@ -127,18 +164,29 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
     load_before = os.getloadavg()
     speed_before = python_speed_ms()
     wall0 = time.monotonic()
-    opts = SwarmOptions(speedup=None, run_dir=out_dir, tlog_dir=tlogs, port_offset=port_offset)
-    with Swarm(sc, opts) as swarm:
-        swarm.start(hold_at_s=0.0)
-        wall_started = time.monotonic()
-        started = sample_swarm(swarm)
-        machine0 = machine_cpu_s()
-        result = fly(swarm)
-        samples = sample_swarm(swarm)
-        machine1 = machine_cpu_s()
-        assert swarm.master is not None
-        stats = lockstep_stats(swarm.master)
-        clock_wall_s = stats["wall_time_s"]
+    def opts(host: str | None) -> SwarmOptions:
+        return SwarmOptions(speedup=None, run_dir=out_dir if host is None else out_dir / host, tlog_dir=tlogs,
+                            port_offset=port_offset, host=host)
+
+    field = Swarm(sc, opts("field")) if two_hosts else None
+    try:
+        if field is not None:
+            field.start()
+        with Swarm(sc, opts("base" if two_hosts else None)) as swarm:
+            swarm.start(hold_at_s=0.0)
+            every = _Swarms([swarm] + ([field] if field is not None else []))
+            wall_started = time.monotonic()
+            started = sample_swarm(every)
+            machine0 = machine_cpu_s()
+            result = fly(swarm)
+            samples = sample_swarm(every)
+            machine1 = machine_cpu_s()
+            assert swarm.master is not None
+            stats = lockstep_stats(swarm.master)
+            clock_wall_s = stats["wall_time_s"]
+    finally:
+        if field is not None:
+            field.stop()
     wall_stopped = time.monotonic()
     cpu = per_kind(samples, clock_wall_s, started)
     report = build_report(sc, tlogs, out_dir)
@@ -146,6 +194,7 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
     out = {
         "scenario": str(scenario_path),
         "airships": len(sc.airships),
+        "two_hosts": two_hosts,
         "profiled": profile is not None,
         "passed": bool(report.passed),
         "mission_completed": result.completed,
@@ -189,13 +238,14 @@ def main() -> None:
         help="also run once under cProfile, profiles into this directory",
     )
     ap.add_argument("--no-plain", action="store_true", help="only the profiled run")
+    ap.add_argument("--two-hosts", action="store_true", help="fly the scenario split over two launchers (bus.hosts)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     runs = []
     if not args.no_plain:
-        runs.append(run(args.scenario, args.out / "plain", args.port_offset, None))
+        runs.append(run(args.scenario, args.out / "plain", args.port_offset, None, args.two_hosts))
     if args.profile is not None:
-        runs.append(run(args.scenario, args.out / "profiled", args.port_offset, args.profile))
+        runs.append(run(args.scenario, args.out / "profiled", args.port_offset, args.profile, args.two_hosts))
     print(
         json.dumps(
             {

@@ -90,3 +90,13 @@ def test_python_speed_is_the_best_of_its_rounds_in_ms(monkeypatch) -> None:
     assert util.python_speed_ms(rounds=3) == 4.0
     monkeypatch.undo()
     assert 0.1 < util.python_speed_ms(rounds=2) < 5_000.0   # the real workload runs
+
+
+def test_the_two_host_split_puts_the_lead_and_the_clock_on_one_launcher(tmp_path: Path) -> None:
+    import bench_speedup
+
+    sc = util.load(bench_speedup.split_over_two_hosts(util.FIG7, tmp_path))
+    base, field = sc.host_part("base"), sc.host_part("field")
+    assert base.airship_ids == (sc.lead_id,) and base.runs_clock and not field.runs_clock
+    assert sorted(base.airship_ids + field.airship_ids) == sorted(sc.airship_ids)
+    assert field.router_connect == base.router_listen          # field's router links to base's
