@@ -260,15 +260,18 @@ def client_config(
     lease_ms: int | None = None,
     connect_timeout_ms: int = DEFAULT_CONNECT_TIMEOUT_MS,
     auth: UserPassword | None = None,
+    base: str | Path | None = None,
 ) -> zenoh.Config:
     """Config of a client session connected to the router(s) at ``connect_endpoints``.
+    ``base``: a Zenoh JSON5 file whose settings this config is written over (e.g. TLS's
+    transport/link/tls/root_ca_certificate for a tls/ endpoint).
 
     The client waits up to ``connect_timeout_ms`` (-1: forever) for a router at open, then raises
     zenoh.ZError; after a router restart it reconnects within about 0.3 s (fast retry,
     notes/zenoh.md 2.4) and re-declares its subscriptions by itself. ``lease_ms`` None:
     `default_lease_ms()`.
     """
-    return _connected_config("client", connect_endpoints, [], lease_ms, connect_timeout_ms, auth, None)
+    return _connected_config("client", connect_endpoints, [], lease_ms, connect_timeout_ms, auth, None, base)
 
 
 def peer_config(
@@ -297,7 +300,7 @@ def peer_config(
 
 def _connected_config(mode: str, connect_endpoints: str | Sequence[str], listen: list[str],
                       lease_ms: int | None, connect_timeout_ms: int, auth: UserPassword | None,
-                      credentials_file: str | Path | None) -> zenoh.Config:
+                      credentials_file: str | Path | None, base: str | Path | None = None) -> zenoh.Config:
     eps = _as_list(connect_endpoints)
     if not eps:
         raise ValueError(f"{mode}_config needs at least one router endpoint")
@@ -317,7 +320,39 @@ def _connected_config(mode: str, connect_endpoints: str | Sequence[str], listen:
     if mode == "peer":
         # Without multicast there is nobody to wait for at open; the default delay costs 0.5 s.
         conf["scouting"]["delay"] = 0
-    return zenoh.Config.from_json5(json.dumps(conf))
+    return _written_over(base, conf)
+
+
+def _leaves(conf: dict[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
+    for k, v in conf.items():
+        if isinstance(v, dict) and v:
+            yield from _leaves(v, f"{prefix}{k}/")
+        else:
+            yield f"{prefix}{k}", v
+
+
+def _written_over(base: str | Path | None, conf: dict[str, Any]) -> zenoh.Config:
+    """``conf`` as a zenoh.Config, or the file ``base`` with every setting of ``conf`` written
+    over it (the file keeps what ``conf`` does not set)."""
+    if base is None:
+        return zenoh.Config.from_json5(json.dumps(conf))
+    zconf = zenoh.Config.from_file(str(base))
+    for key, _value in _leaves(conf):
+        path = key
+        while True:
+            node: Any = conf
+            for part in path.split("/"):
+                node = node[part]
+            try:
+                zconf.insert_json5(path, json.dumps(node))
+                break
+            except zenoh.ZError:
+                # An optional section the file leaves unset (connect/retry) takes no single
+                # key: write the whole section of ours instead.
+                if "/" not in path:
+                    raise
+                path = path.rsplit("/", 1)[0]
+    return zconf
 
 
 def wait_for_peers(session: zenoh.Session, count: int, timeout_s: float) -> None:

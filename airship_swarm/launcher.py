@@ -125,8 +125,16 @@ class Swarm:
         else one loopback port)."""
         self.router_connect: list[str] = [*self.part.router_connect, *opts.extra_router_connect]
         """Other hosts' routers the launcher's router connects to (bus.router_connect)."""
-        self.endpoint = loopback_of(self.router_listen[0])
-        """Where this host's processes reach the router."""
+        plain = next((e for e in self.router_listen if e.startswith("tcp/")), None)
+        self._children_listen: list[str] = []
+        if plain is None:
+            # The scenario's endpoints are for other hosts (tls/, quic/ ...): this host's processes
+            # reach the router over plain TCP on loopback, which never leaves the machine.
+            plain = f"tcp/127.0.0.1:{free_tcp_port()}"
+            self._children_listen = [plain]
+        self.endpoint = loopback_of(plain)
+        """Where this host's processes reach the router: the loopback form of the first tcp/
+        listen endpoint, else a loopback TCP port added for them."""
         self.quantum_s = scenario.simulation.formation_period_s
 
     # -- lifecycle --------------------------------------------------------------------------
@@ -196,7 +204,7 @@ class Swarm:
         docs/scenarios.md, bus)."""
         bus = self.scenario.bus
         creds = bus.credentials_file if bus is not None else None
-        conf = router_config(self.router_listen, connect_routers=self.router_connect,
+        conf = router_config([*self.router_listen, *self._children_listen], connect_routers=self.router_connect,
                              lease_ms=self.scenario.lease_ms,
                              auth=None if creds is None else read_credentials(creds), credentials_file=creds)
         if bus is None or bus.config_file is None:

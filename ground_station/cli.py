@@ -91,6 +91,13 @@ def _common(p: argparse.ArgumentParser, suppress: bool) -> None:
         "or replaces the map's)",
     )
     p.add_argument(
+        "--zenoh-config",
+        default=d,
+        metavar="FILE",
+        help="Zenoh JSON5 config under the ground station's session (e.g. TLS: "
+        "transport/link/tls/root_ca_certificate for a tls/ router endpoint)",
+    )
+    p.add_argument(
         "--credentials",
         default=d,
         metavar="FILE",
@@ -167,7 +174,7 @@ def _endpoints(a: argparse.Namespace):
     from ground_station.endpoints import EndpointError, resolve
 
     try:
-        return resolve(a.endpoints, a.bus, a.swarm, a.mavlink, a.credentials)
+        return resolve(a.endpoints, a.bus, a.swarm, a.mavlink, a.credentials, a.zenoh_config)
     except EndpointError as exc:
         raise BadInput(str(exc)) from None
 
@@ -182,7 +189,8 @@ def open_bus(ep, timeout_s: float) -> Iterator:
     from ground_station.mavlink_client import GcsError
 
     try:
-        session = zenoh.open(client_config(list(ep.bus), connect_timeout_ms=int(timeout_s * 1000), auth=ep.auth))
+        session = zenoh.open(client_config(list(ep.bus), connect_timeout_ms=int(timeout_s * 1000), auth=ep.auth,
+                                           base=ep.zenoh_config))
     except zenoh.ZError as exc:
         raise GcsError(f"cannot reach the Zenoh router at {', '.join(ep.bus)} (a router that wants "
                        f"credentials refuses others the same way: --credentials): {exc}") from None

@@ -13,6 +13,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import zenoh
+
 from airship_common.bus import check_swarm_id
 from airship_common.zenoh_config import UserPassword, _check_endpoint, read_credentials
 
@@ -33,6 +35,8 @@ class SwarmEndpoints:
     swarm_id: str = DEFAULT_SWARM
     auth: UserPassword | None = None
     """Zenoh credentials (--credentials); None: $AIRSHIP_ZENOH_CREDENTIALS, else none."""
+    zenoh_config: str | None = None
+    """Zenoh JSON5 file under the session's own settings (--zenoh-config), e.g. TLS."""
 
     def url(self, airship_id: int) -> str:
         try:
@@ -107,6 +111,7 @@ def resolve(
     swarm_id: str | None,
     mavlink: Sequence[str] | None,
     credentials: str | None = None,
+    zenoh_config: str | None = None,
 ) -> SwarmEndpoints:
     """The files' values, then the command line's: --bus replaces the router, --swarm the swarm
     id, --mavlink ID=URL adds or replaces one airship's URL.
@@ -151,4 +156,9 @@ def resolve(
             auth = read_credentials(credentials)
         except ValueError as exc:
             raise EndpointError(f"--credentials: {exc}") from None
-    return SwarmEndpoints(dict(sorted(ships.items())), eps, sid, auth)
+    if zenoh_config is not None:
+        try:
+            zenoh.Config.from_file(zenoh_config)
+        except zenoh.ZError as exc:
+            raise EndpointError(f"--zenoh-config: {zenoh_config}: not a Zenoh config: {exc}") from None
+    return SwarmEndpoints(dict(sorted(ships.items())), eps, sid, auth, zenoh_config)

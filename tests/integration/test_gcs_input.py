@@ -201,6 +201,10 @@ def test_bad_endpoints_and_flags(tmp_path: Path) -> None:
     creds.write_text("swarm s3cret\n")
     p = gcs("status", "--bus", "tcp/127.0.0.1:7447", "--credentials", str(creds))
     assert p.returncode == 2 and f"--credentials: {creds}: line 1: expected 'user:password'" in p.stderr, p.stderr
+    zconf = tmp_path / "zenoh.json5"
+    zconf.write_text("{ transport: nope ")
+    p = gcs("status", "--bus", "tcp/127.0.0.1:7447", "--zenoh-config", str(zconf))
+    assert p.returncode == 2 and f"--zenoh-config: {zconf}: not a Zenoh config" in p.stderr, p.stderr
 
 
 def test_the_endpoint_maps_of_several_hosts_are_merged(tmp_path: Path) -> None:

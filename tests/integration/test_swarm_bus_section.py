@@ -164,3 +164,45 @@ def test_with_a_credentials_file_the_swarm_flies_and_a_session_without_them_is_r
         assert ok.returncode == 0 and "accepted by every airship" in ok.stdout, ok.stdout + ok.stderr
         refused = subprocess.run(gcs, capture_output=True, text=True, timeout=60)
         assert refused.returncode == 1 and "cannot reach the Zenoh router" in refused.stderr, refused.stderr
+
+
+@pytest.mark.slow
+def test_over_tls_the_ground_station_needs_the_ca_and_the_children_stay_on_loopback(tmp_path) -> None:
+    """A router listening only on tls/ (bus.router_listen, TLS settings in bus.config_file):
+    the launcher's own processes reach it over plain TCP on loopback, a ground station over TLS
+    with the CA (airship-gcs --zenoh-config) and not without it."""
+    import subprocess
+    import sys
+
+    import trustme
+
+    ca = trustme.CA()
+    cert = ca.issue_cert("localhost", "127.0.0.1")
+    ca.cert_pem.write_to_path(str(tmp_path / "ca.pem"))
+    cert.private_key_pem.write_to_path(str(tmp_path / "key.pem"))
+    cert.cert_chain_pems[0].write_to_path(str(tmp_path / "cert.pem"))
+    (tmp_path / "router.json5").write_text(json.dumps({"transport": {"link": {"tls": {
+        "root_ca_certificate": str(tmp_path / "ca.pem"), "listen_private_key": str(tmp_path / "key.pem"),
+        "listen_certificate": str(tmp_path / "cert.pem")}}}}))
+    (tmp_path / "client.json5").write_text(json.dumps(
+        {"transport": {"link": {"tls": {"root_ca_certificate": str(tmp_path / "ca.pem")}}}}))
+    tls = f"tls/localhost:{free_tcp_port()}"
+    sc = load_scenario(_scenario(tmp_path, {"router_listen": [tls], "config_file": str(tmp_path / "router.json5")},
+                                 PAIR))
+    with Swarm(sc, SwarmOptions(run_dir=tmp_path / "run", port_offset=4300)) as sw:
+        assert sw.endpoint.startswith("tcp/127.0.0.1:") and sw.endpoints()["zenoh_router_listen"] == [tls]
+        sw.start(hold_at_s=0.0)
+        assert sw.run_until(1.0) >= 1.0                   # every process got in over loopback TCP
+        other_host = router_config(f"tcp/127.0.0.1:{free_tcp_port()}", connect_routers=[tls])
+        other_host.insert_json5("transport/link/tls/root_ca_certificate", json.dumps(str(tmp_path / "ca.pem")))
+        with open_router(other_host, store=False) as remote:   # another host's router, over TLS
+            zid = str(sw.bus.session.zid())
+            assert _eventually(lambda: zid in {str(z) for z in remote.info.routers_zid()}, 10.0)
+        sw.run_free()
+        gcs = [str(Path(sys.executable).parent / "airship-gcs"), "--bus", tls, "--timeout", "3",
+               "formations", str(PAIR)]
+        ok = subprocess.run([*gcs[:1], "--zenoh-config", str(tmp_path / "client.json5"), *gcs[1:]],
+                            capture_output=True, text=True, timeout=60)
+        assert ok.returncode == 0 and "accepted by every airship" in ok.stdout, ok.stdout + ok.stderr
+        refused = subprocess.run(gcs, capture_output=True, text=True, timeout=60)
+        assert refused.returncode == 1 and "cannot reach the Zenoh router" in refused.stderr, refused.stderr
