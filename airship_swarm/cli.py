@@ -1,10 +1,12 @@
 """`airship-swarm`: launch a scenario's SITL swarm, or fly it end to end and judge it.
 
-    airship-swarm run [SCENARIO] [--speedup K|max] [--out DIR] [--seed N]
+    airship-swarm run [SCENARIO] [--speedup K|max] [--out DIR] [--seed N] [--host NAME]
     airship-swarm launch SCENARIO [--speedup K|max] [--endpoints FILE] [--host NAME]
 
-A scenario with bus.hosts spans machines: run `launch SCENARIO --host NAME` on each (the host
-with the clock waits for the others' airships). `run` flies every airship on this machine.
+A scenario with bus.hosts spans machines: `launch SCENARIO --host NAME` on each (the host with
+the clock waits for the others' airships), or `run SCENARIO --host CLOCK_HOST` on the clock's
+host and `launch SCENARIO --host NAME` on the others. Without --host, `run` flies every airship
+on this machine.
 """
 
 from __future__ import annotations
@@ -51,6 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     r.add_argument("--port-offset", type=int, default=0)
     r.add_argument("--quiet", action="store_true")
+    r.add_argument("--host", default=None, metavar="NAME",
+                   help="fly a bus.hosts scenario from its clock's host NAME; the other hosts run `launch --host`")
+    r.add_argument("--start-timeout", type=float, default=120.0, metavar="S",
+                   help="with --host: wall seconds to wait for the other hosts' airships (default 120)")
     la = sub.add_parser("launch", help="start the swarm and keep it up until SIGINT/SIGTERM")
     la.add_argument("scenario")
     la.add_argument("--speedup", type=parse_speedup, default=1.0, help="K or 'max' (default 1: real time)")
@@ -61,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the bus.hosts entry of this machine: start only its airships (required with bus.hosts)")
     la.add_argument("--start-timeout", type=float, default=120.0, metavar="S",
                     help="wall seconds to wait for every airship to join (default 120)")
+    la.add_argument("--tlog-dir", default=None, metavar="DIR",
+                    help="record this host's airships' GCS-link .tlogs here and serve them to the clock "
+                         "host's `run` (default: RUN_DIR/tlogs on a host without the clock, none otherwise)")
     for q in (r, la):
         q.add_argument("--log-level", default="WARNING")
     return p
@@ -75,15 +84,24 @@ def _load(path: str):
 
 
 def cmd_run(a) -> int:
-    from airship_swarm.run import run_scenario
+    from airship_swarm.run import RunError, run_scenario
 
     sc = _load(a.scenario)
     if a.seed is not None:
         sc = sc.model_copy(update={"seed": a.seed})
     out = Path(a.out)
-    print(f"airship-swarm: flying {sc.name} ({len(sc.airships)} airships), "
+    where = "" if a.host is None else f" from host {a.host}"
+    print(f"airship-swarm: flying {sc.name} ({len(sc.airships)} airships){where}, "
           f"speedup {'max' if a.speedup is None else a.speedup}, report in {out}/", flush=True)
-    result, report = run_scenario(sc, out, a.speedup, seed=a.seed, port_offset=a.port_offset, quiet=a.quiet)
+    try:
+        result, report = run_scenario(sc, out, a.speedup, seed=a.seed, port_offset=a.port_offset, quiet=a.quiet,
+                                      host=a.host, start_timeout_s=a.start_timeout if a.host else 60.0)
+    except (KeyError, RunError) as exc:
+        print(f"airship-swarm: {a.scenario}: {exc.args[0]}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:   # a process died, the clock failed, a host did not come
+        print(f"airship-swarm: {sc.name}: {exc}", file=sys.stderr)
+        return 1
     print(f"airship-swarm: {sc.name}: sim {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall "
           f"({result.sim_time_s / max(result.wall_time_s, 1e-9):.1f}x), mission "
           f"{'complete' if result.completed else 'NOT complete'}")
@@ -120,7 +138,13 @@ def cmd_launch(a) -> int:
 
     signal.signal(signal.SIGINT, _stop)
     signal.signal(signal.SIGTERM, _stop)
-    opts = SwarmOptions(speedup=a.speedup, run_dir=run_dir, port_offset=a.port_offset, host=a.host)
+    tlog_dir = Path(a.tlog_dir) if a.tlog_dir else None
+    if tlog_dir is None and not sc.host_part(a.host).runs_clock:
+        tlog_dir = run_dir / "tlogs"
+    if tlog_dir is not None:
+        tlog_dir.mkdir(parents=True, exist_ok=True)
+    opts = SwarmOptions(speedup=a.speedup, run_dir=run_dir, port_offset=a.port_offset, host=a.host,
+                        tlog_dir=tlog_dir)
     with Swarm(sc, opts) as swarm:
         try:
             swarm.start(timeout_s=a.start_timeout)

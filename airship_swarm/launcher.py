@@ -36,6 +36,7 @@ from airship_common.zenoh_config import (CREDENTIALS_ENV, LEASE_ENV, loopback_of
                                          router_config)
 from airship_sitl.links.ports import default_ports
 from airship_swarm.scenario import Scenario, ScenarioError
+from airship_swarm.tlog_share import TlogServer
 from airship_swarm.world import WorldRelay
 from ground_station.mission_files import ConfigIssue
 
@@ -158,6 +159,10 @@ class Swarm:
         session = self._stack.enter_context(open_router(self._router_config()))
         self.bus = SwarmBus(session, o.swarm_id)
         self._stack.callback(self.bus.close)
+        if o.tlog_dir is not None:
+            # Another host's `run` builds its report from these (airship_swarm.tlog_share).
+            server = TlogServer(session, o.swarm_id, {a.id: o.tlog_dir / f"airship-{a.id}.tlog" for a in self.airships})
+            self._stack.callback(server.close)
         if self.part.runs_clock:
             self.world = WorldRelay(self.quantum_s)
             self.master = LockstepMaster(self.bus, participant_names(self.scenario.airships), self.quantum_s,
@@ -314,9 +319,7 @@ class Swarm:
     @property
     def clock_host(self) -> Optional[str]:
         """Name of the host whose launcher runs the clock (None: this one)."""
-        if self.part.runs_clock:
-            return None
-        return next(h for h in self.scenario.host_names if self.scenario.host_part(h).runs_clock)
+        return None if self.part.runs_clock else self.scenario.clock_host
 
     def finished(self) -> bool:
         """On a host without the clock: the clock's host ended the run (or vanished: see

@@ -6,6 +6,11 @@
 3. wait in sim time until the lead's mission is complete (or the scenario's max duration);
 4. stop the swarm, compute the report from the .tlogs (airship_swarm.report), exit 0 exactly
    when the success criteria hold.
+
+With ``host`` (a scenario with bus.hosts, `run --host NAME` on the clock's host): only that
+host's airships start here, the others are the other hosts' `airship-swarm launch --host`; the
+ground station reaches them at their host's mavlink_to, and their .tlogs come over Zenoh from
+their launchers (airship_swarm.tlog_share) before the report.
 """
 
 from __future__ import annotations
@@ -22,7 +27,8 @@ from pymavlink.dialects.v20 import common as mav
 
 from airship_sitl.links.ports import default_ports
 from airship_swarm.launcher import Swarm, SwarmOptions
-from airship_swarm.scenario import Scenario
+from airship_swarm.scenario import HostPart, Scenario
+from airship_swarm.tlog_share import TLOG_FLUSH_WALL_S, fetch_tlogs
 from autopilot.formation_set import FormationSet
 from ground_station.formations import new_upload_id, upload_formation_set
 from ground_station.mavlink_client import GcsError, VehicleClient
@@ -46,6 +52,25 @@ class RunResult:
 def formation_set_of(scenario: Scenario) -> FormationSet:
     return FormationSet.build(new_upload_id(), list(zip(scenario.formation_names, scenario.formation_matrices)),
                               scenario.initial_formation_index)
+
+
+class RunError(ValueError):
+    """A run that cannot start as asked (the message names the host or key)."""
+
+
+def api_url(scenario: Scenario, airship_id: int, port_offset: int, here: HostPart) -> str:
+    """pymavlink URL of the airship's API link for a ground station on the host ``here``: its
+    own airships (or a whole swarm) on loopback, another host's at that host's mavlink_to.
+    Raises RunError when that host keeps its MAVLink at home (no mavlink_to)."""
+    port = default_ports(airship_id, port_offset).api_remote
+    if here.whole or airship_id in here.airship_ids:
+        return f"udpin:{here.mavlink_to or '127.0.0.1'}:{port}"
+    owner = next(scenario.host_part(h) for h in scenario.host_names
+                 if airship_id in scenario.host_part(h).airship_ids)
+    if owner.mavlink_to is None:
+        raise RunError(f"airship {airship_id} flies on host {owner.name!r}, whose MAVLink stays there: "
+                       f"set bus.hosts mavlink_to of {owner.name!r} to this machine's address")
+    return f"udpin:{owner.mavlink_to}:{port}"
 
 
 def mission_items_of(scenario: Scenario) -> list[MissionItem]:
@@ -91,8 +116,7 @@ def start_flight(swarm: Swarm) -> dict[int, VehicleClient]:
         # started anywhere between 5 and 33 s, depending on the machine's load.) When the
         # modules take the set does not shape the flight: they are disarmed, their dynamics reset.
         for a in sc.airships:
-            url = f"udpin:127.0.0.1:{default_ports(a.id, o.port_offset).api_remote}"
-            clients[a.id] = VehicleClient(url, a.id)
+            clients[a.id] = VehicleClient(api_url(sc, a.id, o.port_offset, swarm.part), a.id)
         res = acknowledge_formation_set(swarm, formation_set_of(sc), sc.airship_ids)
         if not res.ok:
             raise GcsError(f"formation set not accepted: rejected {res.rejected}, no answer from {list(res.missing)}")
@@ -149,20 +173,35 @@ def fly(swarm: Swarm, progress=None) -> RunResult:
 
 
 def run_scenario(scenario: Scenario, out_dir: Path, speedup: Optional[float], seed: Optional[int] = None,
-                 port_offset: int = 0, quiet: bool = False) -> tuple[RunResult, object]:
-    """Launch, fly, stop, report. Returns (RunResult, Report)."""
+                 port_offset: int = 0, quiet: bool = False, host: Optional[str] = None,
+                 start_timeout_s: float = 60.0) -> tuple[RunResult, object]:
+    """Launch, fly, stop, report. Returns (RunResult, Report). ``host``: the bus.hosts entry of
+    this machine, which must run the clock (the module docstring); RunError if it cannot."""
     from airship_swarm.report import build_report
 
+    part = scenario.host_part(host)
+    if not part.runs_clock:
+        raise RunError(f"--host {host}: the clock runs on host {scenario.clock_host!r}; run there, "
+                       f"and `airship-swarm launch --host {host}` here")
+    for i in scenario.airship_ids:
+        api_url(scenario, i, port_offset, part)
     out_dir.mkdir(parents=True, exist_ok=True)
     tlogs = out_dir / "tlogs"
     tlogs.mkdir(exist_ok=True)
     for old in tlogs.glob("*.tlog"):
         old.unlink()
-    opts = SwarmOptions(speedup=speedup, run_dir=out_dir, tlog_dir=tlogs, port_offset=port_offset, seed=seed)
+    opts = SwarmOptions(speedup=speedup, run_dir=out_dir, tlog_dir=tlogs, port_offset=port_offset, seed=seed,
+                        host=host)
     progress = None if quiet else _progress_printer()
     with Swarm(scenario, opts) as swarm:
-        swarm.start(hold_at_s=0.0)
+        swarm.start(timeout_s=start_timeout_s, hold_at_s=0.0)
         result = fly(swarm, progress)
+        elsewhere = [i for i in scenario.airship_ids if i not in part.airship_ids]
+        if elsewhere:
+            # The clock is held: what the other hosts' SITLs sent up to now reaches their files.
+            time.sleep(TLOG_FLUSH_WALL_S)
+            assert swarm.bus is not None
+            fetch_tlogs(swarm.bus.session, swarm.bus.swarm_id, elsewhere, tlogs)
     report = build_report(scenario, tlogs, out_dir)
     result.passed = bool(report.passed)
     return result, report

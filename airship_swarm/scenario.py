@@ -477,6 +477,11 @@ class Scenario(_Strict):
         """Names of bus.hosts (empty: the swarm runs on one host)."""
         return tuple(h.name for h in self.bus.hosts) if self.bus is not None else ()
 
+    @property
+    def clock_host(self) -> str | None:
+        """Name of the bus.hosts entry that runs the clock (None: no hosts)."""
+        return next((h for h in self.host_names if self.host_part(h).runs_clock), None)
+
     def host_part(self, name: str | None = None) -> HostPart:
         """What the launcher of host ``name`` (bus.hosts) runs; None: the whole swarm on this host,
         with the bus section's own endpoints (``airship-swarm run``, a scenario without hosts).

@@ -24,18 +24,17 @@ from typing import Iterable, Optional
 import numpy as np
 
 from airship_common.tlog import FlightLog, read_flight_log
-from airship_sitl.links.ports import default_ports
 from airship_swarm.launcher import Swarm, SwarmOptions
 from airship_swarm.report.analysis import formation_errors as report_formation_errors
-from airship_swarm.run import (START_AT_S, acknowledge_formation_set, arm_and_start, formation_set_of,
+from airship_swarm.run import (START_AT_S, acknowledge_formation_set, api_url, arm_and_start, formation_set_of,
                                mission_items_of)
 from airship_swarm.scenario import Scenario, load_scenario
+from airship_swarm.tlog_share import TLOG_FLUSH_WALL_S
 from autopilot.formation import FormationRow
 from autopilot.formation_set import FormationSet
 from ground_station.formations import UploadResult
 from ground_station.mavlink_client import VehicleClient
 
-TLOG_FLUSH_WALL_S = 1.3   # the SITL flushes its .tlog at least every second of wall time
 
 
 class FormationNotHeld(AssertionError):
@@ -117,8 +116,7 @@ class Flight:
         """The ground station's MAVLink client on the airship's API link."""
         c = self._clients.get(airship_id)
         if c is None:
-            addr = self.swarm_of(airship_id).part.mavlink_to or "127.0.0.1"
-            url = f"udpin:{addr}:{default_ports(airship_id, self.port_offset).api_remote}"
+            url = api_url(self.scenario, airship_id, self.port_offset, self.swarm.part)
             c = self._clients[airship_id] = VehicleClient(url, airship_id)
         return c
 

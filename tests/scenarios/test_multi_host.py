@@ -25,7 +25,7 @@ GCS_ADDR = "127.0.0.2"   # the ground station's machine, as field's airships see
 pytestmark = pytest.mark.slow
 
 
-def split_pair(tmp_path: Path, credentials: str | None = None) -> Path:
+def split_pair(tmp_path: Path, credentials: str | None = None, track_m: float | None = None) -> Path:
     """pair_column with the lead on host base (clock) and the follower on host field; with
     credentials ('user:password' lines) the routers and every session authenticate."""
     d = yaml.safe_load(PAIR.read_text())
@@ -36,6 +36,8 @@ def split_pair(tmp_path: Path, credentials: str | None = None) -> Path:
         {"name": "field", "airships": [2], "router_listen": [f"tcp/127.0.0.1:{field_port}"],
          "router_connect": [f"tcp/127.0.0.1:{base_port}"], "mavlink_to": GCS_ADDR},
     ]}
+    if track_m is not None:    # a shorter flight: the lead's one waypoint track_m north
+        d["mission"]["items"][0]["waypoint"]["north_m"] = track_m
     if credentials is not None:
         (tmp_path / "users.txt").write_text(credentials)
         d["bus"]["credentials_file"] = "users.txt"
@@ -101,3 +103,58 @@ def test_the_other_host_ends_when_the_clock_host_stops(flight, tmp_path) -> None
     assert not field.clock_vanished, "base said it ended the run"
     assert [c.proc.returncode for c in field.children] == [0, 0]
     field.check_children()   # processes that left with the clock are not a crash
+
+
+def test_run_from_the_clock_host_reports_on_every_airship_as_a_one_host_run_does(tmp_path) -> None:
+    """`airship-swarm run SCENARIO --host base` here, `airship-swarm launch SCENARIO --host
+    field` as the other host: the report, built with the follower's .tlog brought over Zenoh
+    from field's launcher, is the report of the same scenario flown on one host, figure for
+    figure; field ends with the run. (pair_column flown to its end does not hold 5 % in column:
+    the follower lags 2 m rms; the card compares, it does not judge the formation.)"""
+    import json
+    import subprocess
+    import sys
+
+    sc = split_pair(tmp_path, track_m=600.0)
+    swarm_cli = [sys.executable, "-m", "airship_swarm.cli"]
+    field = subprocess.Popen([*swarm_cli, "launch", str(sc), "--host", "field", "--port-offset", str(PORT_OFFSET),
+                              "--run-dir", str(tmp_path / "field")],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=REPO_ROOT)
+    try:
+        run = subprocess.run([*swarm_cli, "run", str(sc), "--host", "base", "--out", str(tmp_path / "out"),
+                              "--port-offset", str(PORT_OFFSET), "--quiet"],
+                             capture_output=True, text=True, timeout=240, cwd=REPO_ROOT)
+        assert run.returncode in (0, 1) and "Traceback" not in run.stderr, run.stdout + run.stderr
+        assert field.wait(timeout=30) == 0, field.stderr.read().decode()[-2000:]
+        one = subprocess.run([*swarm_cli, "run", str(sc), "--out", str(tmp_path / "one"),
+                              "--port-offset", str(PORT_OFFSET + 2000), "--quiet"],
+                             capture_output=True, text=True, timeout=240, cwd=REPO_ROOT)
+        assert one.returncode == run.returncode, one.stdout + one.stderr
+        split_m, one_m = (json.loads((tmp_path / d / "metrics.json").read_text()) for d in ("out", "one"))
+        # Same flight: the follower's errors over the segment are equal figure for figure; the
+        # event times (from the tlogs' wall-clock stamps around them) agree to milliseconds.
+        assert split_m["segments"][0]["followers"] == one_m["segments"][0]["followers"]
+        assert split_m["segments"][0]["followers"][0]["follower_id"] == 2
+        assert split_m["segments"][0]["followers"][0]["samples"] > 1000
+        assert [(c["name"], c["passed"]) for c in split_m["criteria"]] == \
+            [(c["name"], c["passed"]) for c in one_m["criteria"]]
+        for a, b in zip(split_m["criteria"], one_m["criteria"]):
+            assert a["measured"] == pytest.approx(b["measured"], rel=1e-3), a["name"]
+        fetched = (tmp_path / "out" / "tlogs" / "airship-2.tlog").read_bytes()
+        own = (tmp_path / "field" / "tlogs" / "airship-2.tlog").read_bytes()
+        assert len(fetched) > 100_000 and own.startswith(fetched), (len(fetched), len(own))
+        assert not (tmp_path / "out" / "logs" / "sitl-2.log").exists()    # airship 2 flew on field
+    finally:
+        if field.poll() is None:
+            field.kill()
+            field.wait()
+
+
+def test_run_from_a_host_without_the_clock_is_refused_naming_the_clock_host(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "airship_swarm.cli", "run", str(split_pair(tmp_path)),
+                        "--host", "field", "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True, timeout=60, cwd=REPO_ROOT)
+    assert p.returncode == 2 and "the clock runs on host 'base'" in p.stderr, p.stderr
