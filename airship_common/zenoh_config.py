@@ -87,8 +87,9 @@ class UserPassword(BaseModel):
 
 
 def read_credentials(path: str | Path) -> UserPassword:
-    """The first ``user:password`` line of a credentials file (Zenoh's usrpwd dictionary format;
-    blank lines and ``#`` comments skipped). Raises ValueError naming the file and line."""
+    """The first ``user:password`` line of a credentials file (Zenoh's usrpwd dictionary format:
+    blank lines skipped; no comments, since Zenoh takes every other line as a user, a ``#`` line
+    with a colon as a login). Raises ValueError naming the file and line."""
     p = Path(path)
     try:
         lines = p.read_text(encoding="utf-8").splitlines()
@@ -99,8 +100,10 @@ def read_credentials(path: str | Path) -> UserPassword:
     first: UserPassword | None = None
     for n, line in enumerate(lines, 1):
         text = line.strip()
-        if not text or text.startswith("#"):
+        if not text:
             continue
+        if text.startswith("#"):
+            raise ValueError(f"{p}: line {n}: no comments: Zenoh reads every line as 'user:password'")
         user, sep, password = text.partition(":")
         if not sep or not user or not password:
             raise ValueError(f"{p}: line {n}: expected 'user:password'")

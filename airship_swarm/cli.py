@@ -90,14 +90,24 @@ def cmd_run(a) -> int:
     if a.seed is not None:
         sc = sc.model_copy(update={"seed": a.seed})
     out = Path(a.out)
+    if a.host is not None:
+        try:
+            sc.host_part(a.host)
+        except KeyError as exc:
+            print(f"airship-swarm: {a.scenario}: --host: {exc.args[0]}", file=sys.stderr)
+            return 2
+        if a.seed is not None:
+            print(f"airship-swarm: --seed with --host: the other hosts' formation modules take the scenario's "
+                  f"seed ({sc.seed}); set seed in {a.scenario} instead", file=sys.stderr)
+            return 2
     where = "" if a.host is None else f" from host {a.host}"
     print(f"airship-swarm: flying {sc.name} ({len(sc.airships)} airships){where}, "
           f"speedup {'max' if a.speedup is None else a.speedup}, report in {out}/", flush=True)
     try:
         result, report = run_scenario(sc, out, a.speedup, seed=a.seed, port_offset=a.port_offset, quiet=a.quiet,
                                       host=a.host, start_timeout_s=a.start_timeout if a.host else 60.0)
-    except (KeyError, RunError) as exc:
-        print(f"airship-swarm: {a.scenario}: {exc.args[0]}", file=sys.stderr)
+    except RunError as exc:
+        print(f"airship-swarm: {a.scenario}: {exc}", file=sys.stderr)
         return 2
     except RuntimeError as exc:   # a process died, the clock failed, a host did not come
         print(f"airship-swarm: {sc.name}: {exc}", file=sys.stderr)

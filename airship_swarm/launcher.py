@@ -114,6 +114,9 @@ class Swarm:
         self._pause_at = float("inf")
         self.clock_error: Optional[BaseException] = None
         self.lost: list[tuple[str, int]] = []
+        self.failed = False
+        """A child died or the clock or the start failed: the stop then says nothing to the
+        other hosts, which see the clock vanish (exit 1) instead of an end (exit 0)."""
         self.watcher: Optional[LockstepWatcher] = None
         self.part = scenario.host_part(opts.host)
         """What this launcher runs (all of the scenario, or its host's share: bus.hosts)."""
@@ -151,12 +154,28 @@ class Swarm:
         hold_at_s (sim s), runs to hold_at_s and holds there until run_until / run_free. On a
         host without the clock: the router and this host's children, no master (hold_at_s is
         the clock host's to give); returns when the children are on the bus."""
+        try:
+            self._start(timeout_s, hold_at_s)
+        except BaseException:
+            self.failed = True
+            raise
+
+    def _start(self, timeout_s: float, hold_at_s: Optional[float]) -> None:
         o = self.opts
         if hold_at_s is not None:
             self._pause_at = float(hold_at_s)
         o.run_dir.mkdir(parents=True, exist_ok=True)
         (o.run_dir / "logs").mkdir(exist_ok=True)
-        session = self._stack.enter_context(open_router(self._router_config()))
+        if self._children_listen and (self.scenario.bus is None or self.scenario.bus.credentials_file is None):
+            log.warning("router_listen has no tcp/ endpoint: this host's processes reach the router on %s, "
+                        "which every local user can join; set bus.credentials_file to authenticate them",
+                        self._children_listen[0])
+        try:
+            session = self._stack.enter_context(open_router(self._router_config()))
+        except zenoh.ZError as exc:
+            raise RuntimeError(f"{self.scenario.source or self.scenario.name}: bus: the Zenoh router did not "
+                               f"open on {', '.join(self.router_listen)} (router_listen, config_file, "
+                               f"credentials_file): {exc}") from None
         self.bus = SwarmBus(session, o.swarm_id)
         self._stack.callback(self.bus.close)
         if o.tlog_dir is not None:
@@ -267,6 +286,10 @@ class Swarm:
         bus = self.scenario.bus
         if bus is not None and bus.credentials_file is not None:
             env[CREDENTIALS_ENV] = str(bus.credentials_file)
+        else:
+            # One from the user's shell (meant for airship-gcs) would make the children present
+            # credentials to a router that has none, which refuses them.
+            env.pop(CREDENTIALS_ENV, None)
         return env
 
     def _spawn(self, argv: list[str], name: str) -> Child:
@@ -343,6 +366,7 @@ class Swarm:
             if c.proc is not None and c.proc.poll() is not None:
                 if ended and c.proc.returncode == 0:
                     continue
+                self.failed = True
                 tail = ""
                 if c.log_path and c.log_path.exists():
                     tail = "\n".join(c.log_path.read_text(errors="replace").splitlines()[-15:])
@@ -411,7 +435,7 @@ class Swarm:
             self._clock_cv.notify_all()
         if self._clock_thread is not None:
             self._clock_thread.join(timeout=2.0)
-        if self.master is not None:
+        if self.master is not None and not (self.failed or self.clock_error is not None):
             # Said before the master's token goes: other hosts tell an end from a crash.
             with contextlib.suppress(zenoh.ZError):
                 self.master.stop()

@@ -322,7 +322,8 @@ class HostSpec(_Strict):
     name: what ``airship-swarm launch SCENARIO --host NAME`` picks.
     airships: ids of the airships this host runs (each airship on exactly one host).
     router_listen, router_connect: as in BusSpec, for this host's router.
-    clock: this host's launcher runs the lockstep master (exactly one host; default the first).
+    clock: this host's launcher runs the lockstep master (exactly one host; default the first
+        host that does not say clock: false).
     mavlink_to: IP address of the ground station's machine: this host's airships send their GCS
         and API links there and take commands from anywhere (like PX4 SITL's ``-t``); default
         127.0.0.1, this host.
@@ -417,6 +418,8 @@ class BusSpec(_Strict):
         clocks = [k for k, h in enumerate(self.hosts) if h.clock]
         if len(clocks) > 1:
             raise ValueError(f"hosts: exactly one host runs the clock; clock: true on hosts{clocks}")
+        if not clocks and all(h.clock is False for h in self.hosts):
+            raise ValueError("hosts: clock: false on every host; one host must run the clock")
         return self
 
     _endpoints = field_validator("router_listen", "router_connect")(_check_endpoints)
@@ -494,7 +497,8 @@ class Scenario(_Strict):
         hosts = bus.hosts if bus is not None else []
         for k, h in enumerate(hosts):
             if h.name == name:
-                clock_k = next((j for j, x in enumerate(hosts) if x.clock), 0)
+                clock_k = next((j for j, x in enumerate(hosts) if x.clock),
+                               next(j for j, x in enumerate(hosts) if x.clock is None))
                 return HostPart(h.name, tuple(h.airships), tuple(h.router_listen),
                                 tuple(h.router_connect), k == clock_k, h.mavlink_to)
         known = ", ".join(x.name for x in hosts) or "none: the scenario has no bus.hosts"

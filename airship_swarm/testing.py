@@ -96,9 +96,13 @@ class Flight:
 
     def launch(self) -> "Flight":
         # The other hosts first: the clock's launcher waits for every airship of the scenario.
-        for sw in self.swarms[1:]:
-            sw.start()
-        self.swarm.start(hold_at_s=self.hold_at_s)
+        try:
+            for sw in self.swarms[1:]:
+                sw.start()
+            self.swarm.start(hold_at_s=self.hold_at_s)
+        except BaseException:
+            self.close()
+            raise
         return self
 
     def close(self) -> None:
@@ -148,18 +152,21 @@ class Flight:
         return self.swarm.sim_time()
 
     def run_until(self, t_s: float) -> None:
-        """Let sim time reach t_s and hold it there (heartbeats and links go on)."""
+        """Let sim time reach t_s and hold it there (heartbeats and links go on). A process of
+        another host that died is raised here too (RuntimeError)."""
         self.swarm.run_until(t_s)
+        for sw in self.swarms[1:]:
+            sw.check_children()
 
     def run_for(self, dt_s: float) -> None:
         self.run_until(self.t_s + dt_s)
 
     def kill(self, name: str) -> None:
         """SIGKILL one process of the swarm, e.g. 'sitl-1' or 'autopilot-1'."""
-        self.swarm.kill(name)
+        self.swarm_of(int(name.rsplit("-", 1)[1])).kill(name)
 
     def restart(self, name: str) -> None:
-        self.swarm.restart(name)
+        self.swarm_of(int(name.rsplit("-", 1)[1])).restart(name)
 
     # -- what the tlogs say -------------------------------------------------------------------
 

@@ -50,9 +50,10 @@ class TlogServer:
 
 
 def fetch_tlogs(session: zenoh.Session, swarm_id: str, airship_ids, out_dir: Path,
-                timeout_s: float = 10.0) -> dict[int, Path]:
-    """Copy the served .tlogs of ``airship_ids`` into ``out_dir/airship-<id>.tlog``. Raises
-    RuntimeError naming the airships nobody served."""
+                timeout_s: float = 60.0) -> dict[int, Path]:
+    """Copy the served .tlogs of ``airship_ids`` into ``out_dir/airship-<id>.tlog`` (one query
+    each, ``timeout_s`` wall seconds: a file of tens of MB over a slow link takes a while).
+    Raises RuntimeError naming the airships nobody served."""
     out_dir.mkdir(parents=True, exist_ok=True)
     got: dict[int, Path] = {}
     for i in airship_ids:

@@ -124,14 +124,32 @@ def test_a_router_started_before_the_one_it_connects_to_links_when_that_one_come
 
 def test_a_credentials_file_that_is_not_user_password_lines_names_the_key_and_line(tmp_path) -> None:
     creds = tmp_path / "users.txt"
-    creds.write_text("# the swarm's users\nswarm:s3cret\nno-colon-here\n")
+    creds.write_text("swarm:s3cret\n\nno-colon-here\n")
     p = _scenario(tmp_path, {"credentials_file": str(creds)})
     with pytest.raises(ScenarioError) as e:
         load_scenario(p)
     assert "bus.credentials_file" in str(e.value) and f"{creds}: line 3: expected 'user:password'" in str(e.value)
-    creds.write_text("# nobody\n")
+    # Zenoh's dictionary has no comments: it refused a '#' line without a colon at open, and took
+    # one with a colon as a login (user '# format'), so they are refused here.
+    creds.write_text("# format: user:password\nswarm:s3cret\n")
+    with pytest.raises(ScenarioError, match="line 1: no comments"):
+        load_scenario(p)
+    creds.write_text("\n\n")
     with pytest.raises(ScenarioError, match="no 'user:password' line"):
         load_scenario(p)
+
+
+def test_credentials_from_the_users_shell_do_not_reach_a_swarm_without_them(tmp_path, monkeypatch) -> None:
+    from airship_common.zenoh_config import CREDENTIALS_ENV
+
+    creds = tmp_path / "users.txt"
+    creds.write_text("ops:other\n")
+    monkeypatch.setenv(CREDENTIALS_ENV, str(creds))    # exported for airship-gcs
+    plain = Swarm(load_scenario(PAIR), SwarmOptions(run_dir=tmp_path))
+    assert CREDENTIALS_ENV not in plain.child_env()      # its router has none: they would be refused
+    with_creds = Swarm(load_scenario(_scenario(tmp_path, {"credentials_file": str(creds)}, PAIR)),
+                       SwarmOptions(run_dir=tmp_path))
+    assert with_creds.child_env()[CREDENTIALS_ENV] == str(creds.resolve())
 
 
 @pytest.mark.slow

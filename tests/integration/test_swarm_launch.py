@@ -169,3 +169,18 @@ def test_the_other_host_exits_1_when_the_clock_host_is_killed(tmp_path) -> None:
         assert not any(_alive(p) for p in field_kids)
     finally:
         _kill(field, base)
+
+
+def test_a_crash_on_the_clock_host_ends_the_other_host_with_1(tmp_path) -> None:
+    """base's launcher stops on its child's death without saying stop: field does not take a
+    failed run for a finished one."""
+    _sc, field, base, _be, _fe, field_kids = _split_launches(tmp_path)
+    try:
+        victim = next(p for p in _children(base.pid) if "airship_sitl" in Path(f"/proc/{p}/cmdline").read_text())
+        os.kill(victim, signal.SIGKILL)
+        assert base.wait(timeout=30) == 1
+        assert field.wait(timeout=30) == 1
+        assert "the clock of host 'base' vanished" in field.stderr.read().decode()
+        assert not any(_alive(p) for p in field_kids)
+    finally:
+        _kill(field, base)

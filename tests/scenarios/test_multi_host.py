@@ -13,8 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+import zenoh
 
-from airship_common.zenoh_config import free_tcp_port
+from airship_common.zenoh_config import client_config, free_tcp_port
 from airship_swarm.run import START_AT_S
 from airship_swarm.scenario import REPO_ROOT
 
@@ -94,6 +95,8 @@ def test_the_other_host_ends_when_the_clock_host_stops(flight, tmp_path) -> None
     base, field = f.swarms
     f.run_until(2.0)
     assert field.watcher.ticks_seen > 0
+    with pytest.raises(zenoh.ZError):                    # field's router wants them too
+        zenoh.open(client_config(field.endpoint, connect_timeout_ms=1500))
     assert not field.finished()
     base.stop()
     deadline = time.monotonic() + 10.0

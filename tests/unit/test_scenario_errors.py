@@ -326,6 +326,9 @@ def test_bus_hosts_split_the_swarm_with_one_clock(tmp_path: Path, models: Path) 
     marked = load_scenario(_mutated(tmp_path, lambda d: d.update(bus=_hosts(BASE, {**FIELD, "clock": True}))),
                            airships_dir=models)
     assert (marked.host_part("base").runs_clock, marked.host_part("field").runs_clock) == (False, True)
+    declined = load_scenario(_mutated(tmp_path, lambda d: d.update(bus=_hosts({**BASE, "clock": False}, FIELD))),
+                             airships_dir=models)
+    assert declined.clock_host == "field"
     with pytest.raises(KeyError, match="no host 'sea' in bus.hosts \\(hosts: base, field\\)"):
         s.host_part("sea")
 
@@ -336,6 +339,7 @@ def test_bus_hosts_split_the_swarm_with_one_clock(tmp_path: Path, models: Path) 
     (_hosts(BASE, {**FIELD, "airships": [2, 3, 7]}), ("bus.hosts[1].airships[2]", "airship 7 is not in airships")),
     (_hosts(BASE, {**FIELD, "name": "base"}), ("bus", "hosts[1].name: duplicate host name 'base'")),
     (_hosts({**BASE, "clock": True}, {**FIELD, "clock": True}), ("bus", "exactly one host runs the clock")),
+    (_hosts({**BASE, "clock": False}, {**FIELD, "clock": False}), ("bus", "clock: false on every host")),
     (_hosts(BASE, {**FIELD, "mavlink_to": "gcs.local"}), ("bus.hosts[1].mavlink_to", "not an IP address")),
     (_hosts(BASE, {**FIELD, "router_connect": ["10.0.0.1:7447"]}), ("bus.hosts[1].router_connect", "not a Zenoh endpoint")),
     ({**_hosts(BASE, FIELD), "router_listen": ["tcp/0.0.0.0:7447"]}, ("bus", "give each host's endpoints in its entry")),
