@@ -223,8 +223,11 @@ def router_config(
     lease_ms: int | None = None,
     auth: UserPassword | None = None,
     credentials_file: str | Path | None = None,
+    base: str | Path | None = None,
 ) -> zenoh.Config:
     """Config of a Python router session listening on ``listen_endpoint`` (one or several).
+    ``base``: a Zenoh JSON5 file this config is written over (e.g. TLS certificates), as in
+    `client_config`.
 
     ``connect_routers`` are other hosts' routers (multi-host); ``auth`` is this router's own
     credentials when it connects to them; ``credentials_file`` ('user:password' lines) makes it
@@ -254,7 +257,7 @@ def router_config(
         if not path.is_file():
             raise ValueError(f"credentials_file {str(path)!r} does not exist")
         conf["transport"]["auth"]["usrpwd"]["dictionary_file"] = str(path)
-    return zenoh.Config.from_json5(json.dumps(conf))
+    return _written_over(base, conf)
 
 
 def client_config(
@@ -340,21 +343,20 @@ def _written_over(base: str | Path | None, conf: dict[str, Any]) -> zenoh.Config
     if base is None:
         return zenoh.Config.from_json5(json.dumps(conf))
     zconf = zenoh.Config.from_file(str(base))
-    for key, _value in _leaves(conf):
-        path = key
+    for key, value in _leaves(conf):
         while True:
-            node: Any = conf
-            for part in path.split("/"):
-                node = node[part]
             try:
-                zconf.insert_json5(path, json.dumps(node))
+                zconf.insert_json5(key, json.dumps(value))
                 break
             except zenoh.ZError:
                 # An optional section the file leaves unset (connect/retry) takes no single
                 # key: write the whole section of ours instead.
-                if "/" not in path:
+                if "/" not in key:
                     raise
-                path = path.rsplit("/", 1)[0]
+                key = key.rsplit("/", 1)[0]
+                value = conf
+                for part in key.split("/"):
+                    value = value[part]
     return zconf
 
 

@@ -223,28 +223,21 @@ class Swarm:
 
     def _router_config(self) -> zenoh.Config:
         """The router's zenoh.Config: the scenario's bus.config_file if any, with this swarm's
-        mode, listen and connect endpoints, lease, scouting and bus.credentials_file written
-        over it (TLS in the file would lock out the children, which connect over plain TCP:
-        docs/scenarios.md, bus)."""
+        settings (mode, listen and connect endpoints, lease, scouting, bus.credentials_file)
+        written over it (zenoh_config.router_config's ``base``)."""
         bus = self.scenario.bus
         creds = bus.credentials_file if bus is not None else None
-        conf = router_config([*self.router_listen, *self._children_listen], connect_routers=self.router_connect,
-                             lease_ms=self.scenario.lease_ms,
-                             auth=None if creds is None else read_credentials(creds), credentials_file=creds)
-        if bus is None or bus.config_file is None:
-            return conf
+        base = bus.config_file if bus is not None else None
         try:
-            base = zenoh.Config.from_file(str(bus.config_file))
+            return router_config([*self.router_listen, *self._children_listen], connect_routers=self.router_connect,
+                                 lease_ms=self.scenario.lease_ms,
+                                 auth=None if creds is None else read_credentials(creds), credentials_file=creds,
+                                 base=base)
         except zenoh.ZError as exc:
+            if base is None:
+                raise
             raise ScenarioError(self.scenario.source or "<scenario>", [ConfigIssue(
-                "bus.config_file", f"{bus.config_file} is not a Zenoh config: {exc}")]) from None
-        for key in ("mode", "listen", "connect", "scouting/multicast/enabled", "scouting/delay",
-                    "transport/link/tx/lease", *(("transport/auth/usrpwd",) if creds is not None else ())):
-            try:
-                base.insert_json5(key, conf.get_json(key))
-            except zenoh.ZError:
-                continue  # not set by router_config (no connect without other routers)
-        return base
+                "bus.config_file", f"{base} is not a Zenoh config: {exc}")]) from None
 
     def _sitl_argv(self, a, env_path: Path) -> list[str]:
         sc, o = self.scenario, self.opts
