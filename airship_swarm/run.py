@@ -65,8 +65,7 @@ def api_url(scenario: Scenario, airship_id: int, port_offset: int, here: HostPar
     port = default_ports(airship_id, port_offset).api_remote
     if here.whole or airship_id in here.airship_ids:
         return f"udpin:{here.mavlink_to or '127.0.0.1'}:{port}"
-    owner = next(scenario.host_part(h) for h in scenario.host_names
-                 if airship_id in scenario.host_part(h).airship_ids)
+    owner = scenario.host_of(airship_id)
     if owner.mavlink_to is None:
         raise RunError(f"airship {airship_id} flies on host {owner.name!r}, whose MAVLink stays there: "
                        f"set bus.hosts mavlink_to of {owner.name!r} to this machine's address")

@@ -424,6 +424,15 @@ class BusSpec(_Strict):
 
     _endpoints = field_validator("router_listen", "router_connect")(_check_endpoints)
 
+    @property
+    def clock_index(self) -> int | None:
+        """Index in hosts of the host that runs the clock: the one with clock: true, else the
+        first that does not say clock: false (None: no hosts)."""
+        if not self.hosts:
+            return None
+        return next((k for k, h in enumerate(self.hosts) if h.clock),
+                    next(k for k, h in enumerate(self.hosts) if h.clock is None))
+
     @field_validator("config_file", "credentials_file")
     @classmethod
     def _file_exists(cls, v: Path | None, info: ValidationInfo) -> Path | None:
@@ -483,7 +492,16 @@ class Scenario(_Strict):
     @property
     def clock_host(self) -> str | None:
         """Name of the bus.hosts entry that runs the clock (None: no hosts)."""
-        return next((h for h in self.host_names if self.host_part(h).runs_clock), None)
+        k = self.bus.clock_index if self.bus is not None else None
+        return None if k is None else self.host_names[k]
+
+    def host_of(self, airship_id: int) -> HostPart:
+        """The bus.hosts part that runs the airship (KeyError without hosts or for another id)."""
+        for h in self.host_names:
+            part = self.host_part(h)
+            if airship_id in part.airship_ids:
+                return part
+        raise KeyError(f"airship {airship_id} is on no host of bus.hosts")
 
     def host_part(self, name: str | None = None) -> HostPart:
         """What the launcher of host ``name`` (bus.hosts) runs; None: the whole swarm on this host,
@@ -497,10 +515,8 @@ class Scenario(_Strict):
         hosts = bus.hosts if bus is not None else []
         for k, h in enumerate(hosts):
             if h.name == name:
-                clock_k = next((j for j, x in enumerate(hosts) if x.clock),
-                               next(j for j, x in enumerate(hosts) if x.clock is None))
                 return HostPart(h.name, tuple(h.airships), tuple(h.router_listen),
-                                tuple(h.router_connect), k == clock_k, h.mavlink_to)
+                                tuple(h.router_connect), k == bus.clock_index, h.mavlink_to)
         known = ", ".join(x.name for x in hosts) or "none: the scenario has no bus.hosts"
         raise KeyError(f"no host {name!r} in bus.hosts (hosts: {known})")
 
