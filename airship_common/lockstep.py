@@ -907,7 +907,7 @@ class LockstepClock:
 
 class LockstepWatcher:
     """Follows a swarm's lockstep clock without taking part in it: the sim time of the latest
-    tick, whether a master is running, the registered participants' names. For the launcher of a
+    tick, whether a master is running, whether given participants are on the bus. For the launcher of a
     host that runs airships but not the clock (bus.hosts): its status table and its end.
 
     ``phase``: whose ticks to read for the sim time (the first phase of the master's).
@@ -999,11 +999,6 @@ class LockstepWatcher:
         """Whether the master's token went without a stop (LockstepMaster.stop) before it."""
         with self._cond:
             return self._master_seen and not self._masters and not self._stopped
-
-    def members(self) -> frozenset[str]:
-        """Names of the participants whose liveliness tokens are present."""
-        with self._cond:
-            return frozenset(self._members)
 
     def wait_for_members(self, names: set[str], timeout_s: float) -> frozenset[str]:
         """Block until every name in ``names`` has its token; returns the missing ones on timeout

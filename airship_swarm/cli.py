@@ -83,23 +83,29 @@ def _load(path: str):
         sys.exit(2)
 
 
+def _host_known(sc, a) -> bool:
+    """Whether --host names an entry of the scenario's bus.hosts (or is not given); says why not."""
+    try:
+        sc.host_part(a.host)
+    except KeyError as exc:
+        print(f"airship-swarm: {a.scenario}: --host: {exc.args[0]}", file=sys.stderr)
+        return False
+    return True
+
+
 def cmd_run(a) -> int:
     from airship_swarm.run import RunError, run_scenario
 
     sc = _load(a.scenario)
+    if not _host_known(sc, a):
+        return 2
+    if a.host is not None and a.seed is not None:
+        print(f"airship-swarm: --seed with --host: the other hosts' formation modules take the scenario's "
+              f"seed ({sc.seed}); set seed in {a.scenario} instead", file=sys.stderr)
+        return 2
     if a.seed is not None:
         sc = sc.model_copy(update={"seed": a.seed})
     out = Path(a.out)
-    if a.host is not None:
-        try:
-            sc.host_part(a.host)
-        except KeyError as exc:
-            print(f"airship-swarm: {a.scenario}: --host: {exc.args[0]}", file=sys.stderr)
-            return 2
-        if a.seed is not None:
-            print(f"airship-swarm: --seed with --host: the other hosts' formation modules take the scenario's "
-                  f"seed ({sc.seed}); set seed in {a.scenario} instead", file=sys.stderr)
-            return 2
     where = "" if a.host is None else f" from host {a.host}"
     print(f"airship-swarm: flying {sc.name} ({len(sc.airships)} airships){where}, "
           f"speedup {'max' if a.speedup is None else a.speedup}, report in {out}/", flush=True)
@@ -135,10 +141,7 @@ def cmd_launch(a) -> int:
         print(f"airship-swarm: {a.scenario}: bus.hosts spreads the swarm over hosts "
               f"({', '.join(sc.host_names)}): give --host NAME for this machine", file=sys.stderr)
         return 2
-    try:
-        sc.host_part(a.host)
-    except KeyError as exc:
-        print(f"airship-swarm: {a.scenario}: --host: {exc.args[0]}", file=sys.stderr)
+    if not _host_known(sc, a):
         return 2
     run_dir = Path(a.run_dir) if a.run_dir else Path(tempfile.mkdtemp(prefix=f"airship-swarm-{sc.name}-"))
     stop = {"now": False}

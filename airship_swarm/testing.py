@@ -10,8 +10,9 @@
 
 Every assertion reads the airships' GCS-link .tlogs (what they really sent), not the code's own
 state. A scenario spread over machines (bus.hosts) flies on this one with ``hosts=True``: one
-launcher per host, each with its own router linked as the scenario says, the clock on its host. The `flight` fixture comes from the pytest plugin airship_swarm.pytest_plugin, registered
-by this package; it stops every process at the end of the test.
+launcher per host, each with its own router linked as the scenario says, the clock on its host.
+The `flight` fixture comes from the pytest plugin airship_swarm.pytest_plugin, registered by
+this package; it stops every process at the end of the test.
 """
 
 from __future__ import annotations

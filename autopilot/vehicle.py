@@ -18,7 +18,6 @@ from typing import Optional
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
-from airship_common.mavlink2 import mavlink2_connection
 from airship_common.geodesy import NedFrame
 from airship_common.mavframes import decode_frames, read_datagrams, sender_of, split_frames
 from airship_common.mavlink2 import mavlink2_connection

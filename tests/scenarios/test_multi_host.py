@@ -161,3 +161,7 @@ def test_run_from_a_host_without_the_clock_is_refused_naming_the_clock_host(tmp_
                         "--host", "field", "--out", str(tmp_path / "out")],
                        capture_output=True, text=True, timeout=60, cwd=REPO_ROOT)
     assert p.returncode == 2 and "the clock runs on host 'base'" in p.stderr, p.stderr
+    seeded = subprocess.run([sys.executable, "-m", "airship_swarm.cli", "run", str(split_pair(tmp_path)),
+                             "--host", "base", "--seed", "9", "--out", str(tmp_path / "out")],
+                            capture_output=True, text=True, timeout=60, cwd=REPO_ROOT)
+    assert seeded.returncode == 2 and "take the scenario's seed (3)" in seeded.stderr, seeded.stderr
