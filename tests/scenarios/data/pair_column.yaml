@@ -31,4 +31,6 @@ success:
   min_separation_m: 15.0
   lead_target_radius_m: 10.0
   max_sim_duration_s: 700.0
+  ignore_errors_final_approach_m: 110.0  # as paper_fig7.yaml: a follower of a stopping leader has no
+                                         # steady slot (the as800 brakes by drag alone)
 simulation: {physics_dt_s: 0.02, formation_rate_hz: 10.0, default_speedup: 1.0}
