@@ -28,7 +28,7 @@ from pymavlink.dialects.v20 import common as mav
 from airship_sitl.links.ports import default_ports
 from airship_swarm.launcher import Swarm, SwarmOptions
 from airship_swarm.scenario import HostPart, Scenario
-from airship_swarm.tlog_share import TLOG_FLUSH_WALL_S, fetch_tlogs
+from airship_swarm.tlog_share import fetch_tlogs
 from autopilot.formation_set import FormationSet
 from ground_station.formations import new_upload_id, upload_formation_set
 from ground_station.mavlink_client import GcsError, VehicleClient
@@ -197,8 +197,8 @@ def run_scenario(scenario: Scenario, out_dir: Path, speedup: Optional[float], se
         result = fly(swarm, progress)
         elsewhere = [i for i in scenario.airship_ids if i not in part.airship_ids]
         if elsewhere:
-            # The clock is held: what the other hosts' SITLs sent up to now reaches their files.
-            time.sleep(TLOG_FLUSH_WALL_S)
+            # The clock is held after a tick every SITL acknowledged, so their files hold it all
+            # (airship_sitl.fc.runner: the .tlog is flushed before each ack).
             assert swarm.bus is not None
             fetch_tlogs(swarm.bus.session, swarm.bus.swarm_id, elsewhere, tlogs)
     report = build_report(scenario, tlogs, out_dir)

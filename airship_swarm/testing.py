@@ -17,7 +17,6 @@ this package; it stops every process at the end of the test.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Optional
@@ -30,7 +29,6 @@ from airship_swarm.report.analysis import formation_errors as report_formation_e
 from airship_swarm.run import (START_AT_S, acknowledge_formation_set, api_url, arm_and_start, formation_set_of,
                                mission_items_of)
 from airship_swarm.scenario import Scenario, load_scenario
-from airship_swarm.tlog_share import TLOG_FLUSH_WALL_S
 from autopilot.formation import FormationRow
 from autopilot.formation_set import FormationSet
 from ground_station.formations import UploadResult
@@ -172,8 +170,8 @@ class Flight:
     # -- what the tlogs say -------------------------------------------------------------------
 
     def logs(self) -> dict[int, FlightLog]:
-        """Every airship's GCS-link .tlog as written so far (waits for the writer's flush)."""
-        time.sleep(TLOG_FLUSH_WALL_S)
+        """Every airship's GCS-link .tlog as written so far: with the clock held, up to the last
+        tick (each SITL flushes its file before it acknowledges a tick)."""
         o = self.scenario.origin
         return {a.id: read_flight_log(self.tlog_dir / f"airship-{a.id}.tlog", (o.lat_deg, o.lon_deg, o.alt_m),
                                       sysid=a.id) for a in self.scenario.airships}

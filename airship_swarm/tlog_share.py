@@ -15,11 +15,6 @@ import zenoh
 
 from airship_common.bus import swarm_prefix
 
-TLOG_FLUSH_WALL_S = 1.3
-"""The SITL flushes its .tlog at least every second of wall time: what it sent this long ago is
-on disk."""
-
-
 def tlog_key(swarm_id: str, airship_id: int | str) -> str:
     """``airswarm/<swarm>/tlog/<id>`` (``*`` for every airship)."""
     return f"{swarm_prefix(swarm_id)}/tlog/{airship_id}"

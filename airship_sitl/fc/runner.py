@@ -180,17 +180,17 @@ class Runner:
 
     def step_once(self) -> None:
         t = self.pacer.wait(self._io)
-        if self.pacer.held:
-            # The clock is held: whoever reads the .tlogs now (a test, the report) sees all
-            # that was sent up to the hold, not what the 1 s flush period left in the buffer.
-            for link in self._socks:
-                if link.codec.tlog is not None:
-                    link.codec.tlog.flush()
         self._count_errors()
         self.fc.advance_to(t)
         if self.on_step is not None:
             self.on_step(self.fc)
         self.flush()
+        # Before the ack: once the master has every ack of tick k, each .tlog holds all its
+        # airship sent up to tick k (a test or the report reads it at once, no flush period to
+        # wait out); while held, every reply is on disk one pass after it was sent.
+        for link in self._socks:
+            if link.codec.tlog is not None:
+                link.codec.tlog.flush()
         self.pacer.done()
 
     def run(self, stop: Callable[[], bool]) -> None:

@@ -40,8 +40,8 @@ class TlogWriter:
             self._last_flush = now
 
     def flush(self) -> None:
-        """Write out what is buffered (the runner calls this while the clock is held, so a
-        reader of the file sees every frame sent up to the hold)."""
+        """Write out what is buffered (the runner calls this before each tick's ack, so a
+        reader of the file sees every frame sent up to the last acknowledged tick)."""
         if self._f is not None:
             self._f.flush()
             self._last_flush = time.monotonic()

@@ -1,6 +1,6 @@
-"""A held lockstep clock is not a lost module: while nothing ticks (a ground-station step, a
-paused swarm) every formation module keeps publishing its status on Zenoh, so `airship-gcs status`
-and the launcher's table show it alive."""
+"""A held lockstep clock: not a lost module (while nothing ticks, a ground-station step or a
+paused swarm, every formation module keeps publishing its status on Zenoh, so `airship-gcs status`
+and the launcher's table show it alive), and .tlogs complete up to the tick it holds after."""
 
 from __future__ import annotations
 
@@ -37,3 +37,15 @@ def test_modules_report_while_the_clock_is_held(flight) -> None:
     assert set(got) == {1, 2}
     for i, stamps in got.items():
         assert len(stamps) >= 2, (i, stamps)  # about one a second, judged by monitors in 5 s
+
+
+def test_tlogs_hold_the_last_tick_as_soon_as_the_clock_stops(flight) -> None:
+    """Each SITL writes its .tlog out before it acknowledges a tick: read at once after a wait in
+    sim time, every file ends at that tick (no flush period to sleep out)."""
+    f = flight(PAIR, port_offset=4000, hold_at_s=0.0)
+    for t_end in (20.0, 20.5, 45.0):
+        f.run_until(t_end)
+        logs = f.logs()
+        for i, log in logs.items():
+            # GLOBAL_POSITION_INT streams at 5 Hz: the newest sample is within 0.2 s of the tick
+            assert t_end - 0.2 - 1e-6 <= log.track.t_s[-1] <= t_end + 1e-6, (t_end, i, log.track.t_s[-3:])
