@@ -10,7 +10,8 @@ Supported: COMPONENT_ARM_DISARM (400), DO_SET_MODE (176), NAV_TAKEOFF (22), NAV_
 NAV_RETURN_TO_LAUNCH (20), NAV_LOITER_UNLIM (17, = hold here), DO_REPOSITION (192), DO_CHANGE_SPEED
 (178), MISSION_START (300), DO_SET_MISSION_CURRENT (224), DO_SET_HOME (179),
 SET_MESSAGE_INTERVAL (511), GET_MESSAGE_INTERVAL (510), REQUEST_MESSAGE (512),
-REQUEST_AUTOPILOT_CAPABILITIES (520).
+REQUEST_AUTOPILOT_CAPABILITIES (520), REQUEST_PROTOCOL_VERSION (519, deprecated: = REQUEST_MESSAGE
+of PROTOCOL_VERSION, 300).
 """
 
 from __future__ import annotations
@@ -141,6 +142,8 @@ class CommandDispatcher:
                 c.link, require_finite("message id", c.p1), c.p2, (c.src_sys, c.src_comp)),
             mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: lambda c: self.ops.op_request_message(
                 c.link, float(mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION), math.nan, (c.src_sys, c.src_comp)),
+            mav.MAV_CMD_REQUEST_PROTOCOL_VERSION: lambda c: self.ops.op_request_message(
+                c.link, 300.0, math.nan, (c.src_sys, c.src_comp)),
         }
 
     def supports(self, command: int) -> bool:

@@ -47,6 +47,7 @@ from airship_sitl.control.references import (
 )
 from airship_sitl.fc import telemetry as tm
 from airship_sitl.fc.commands import Command, CommandDispatcher, Denied, Reason, unset
+from airship_sitl.fc.extra_messages import MAVLINK_MSG_ID_PROTOCOL_VERSION, MAVLink_protocol_version_message
 from airship_sitl.fc.geo import GeoPoint, LocalFrame
 from airship_sitl.fc.mission import (
     GLOBAL_FRAMES,
@@ -850,6 +851,9 @@ class FlightController:
             return
         if i == mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             self.outbox.send(link, self._autopilot_version())
+            return
+        if i == MAVLINK_MSG_ID_PROTOCOL_VERSION:
+            self.outbox.send(link, MAVLink_protocol_version_message(200, 100, 200))
             return
         if i == mav.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
             self.op_get_message_interval(link, p2 if math.isfinite(p2) else 0.0)

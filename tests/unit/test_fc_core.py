@@ -230,6 +230,11 @@ def test_request_message_and_message_interval() -> None:
     assert av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     assert av.capabilities & mav.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
     assert av.uid != 0
+    for command, p1 in ((512, 300), (519, 1)):   # PROTOCOL_VERSION, asked both ways
+        v.log.clear()
+        assert v.cmd(command, p1).result == 0
+        pv = v.last("PROTOCOL_VERSION")
+        assert (pv.version, pv.min_version, pv.max_version) == (200, 100, 200)
     assert v.cmd(512, mav.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN).result == 0
     go = v.last("GPS_GLOBAL_ORIGIN")
     assert (go.latitude, go.longitude, go.altitude) == (474000000, 85000000, 500000)

@@ -1,0 +1,155 @@
+"""QGroundControl's connect sequence, replayed over loopback UDP against the real airship-sitl
+process (QGroundControl itself cannot run on this machine: no display, no package).
+
+The requests and their order are those of QGC's InitialConnectStateMachine
+(mavlink/qgroundcontrol src/Vehicle/InitialConnectStateMachine.cc; ../shared/notes/
+mavlink_anchors.md section 5) for a vehicle that is not ArduPilot: AUTOPILOT_VERSION,
+PROTOCOL_VERSION, component information, standard modes, the parameter list, the mission. QGC
+listens on the GCS port as system 255 / component 190 and waits for each answer with retries, so
+every request must get its answer (or a refusal) at once: a request left unanswered costs the
+user seconds per retry, and an unanswered PROTOCOL_VERSION makes QGC switch all its links to
+MAVLink 1.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import struct
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink.dialects.v20 import ardupilotmega as mav
+from pymavlink.generator.mavcrc import x25crc
+
+from airship_common.mavframes import V2_MAGIC, decode_frame, split_frames
+
+QGC_SYSID, QGC_COMPID = 255, 190
+PROTOCOL_VERSION_ID = 300
+COMPONENT_METADATA_ID = 397
+COMPONENT_INFORMATION_ID = 395
+AVAILABLE_MODES_ID = 435
+
+
+class Qgc:
+    """The GCS end QGC has: a UDP socket on the vehicle's GCS port, replies to where the
+    vehicle's datagrams come from; every frame received is kept raw and decoded."""
+
+    def __init__(self, sitl) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", sitl.gcs_port))
+        self.sock.settimeout(0.2)
+        self.vehicle_addr = ("127.0.0.1", sitl.gcs_local)
+        self.enc = mav.MAVLink(None, srcSystem=QGC_SYSID, srcComponent=QGC_COMPID)
+        self.dec = mav.MAVLink(None)
+        self.target = sitl.sysid
+
+    def send(self, msg) -> None:
+        self.sock.sendto(msg.pack(self.enc), self.vehicle_addr)
+
+    def frames(self, wall_s: float):
+        """(msgid, raw frame, decoded message or None) of what the vehicle sends within wall_s."""
+        deadline = time.monotonic() + wall_s
+        while time.monotonic() < deadline:
+            try:
+                data, _ = self.sock.recvfrom(65535)
+            except socket.timeout:
+                continue
+            for msgid, frame in split_frames(data):
+                yield msgid, frame, decode_frame(self.dec, frame)
+
+    def request_message(self, msgid: int, p2: float = 0.0):
+        self.send(mav.MAVLink_command_long_message(self.target, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0,
+                                                   float(msgid), p2, 0, 0, 0, 0, 0))
+
+    def ack_of(self, command: int, wall_s: float = 2.0, keep=None):
+        """The COMMAND_ACK for command (the frames before it go to keep(msgid, frame, msg))."""
+        for msgid, frame, msg in self.frames(wall_s):
+            if keep is not None:
+                keep(msgid, frame, msg)
+            if msg is not None and msg.get_type() == "COMMAND_ACK" and msg.command == command:
+                return msg
+        return None
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def _protocol_version_payload(frame: bytes) -> tuple[int, int, int]:
+    """(version, min_version, max_version) of a PROTOCOL_VERSION frame, after checking it is a
+    MAVLink 2 frame with a valid CRC (CRC_EXTRA 217, from common.xml)."""
+    assert frame[0] == V2_MAGIC
+    plen = frame[1]
+    crc = x25crc(frame[1:10 + plen])
+    crc.accumulate([217])
+    assert struct.unpack_from("<H", frame, 10 + plen)[0] == crc.crc
+    payload = frame[10:10 + plen] + bytes(22 - plen)   # MAVLink 2 truncates trailing zeros
+    return struct.unpack_from("<HHH", payload)
+
+
+def test_qgroundcontrol_connect_sequence_is_answered_at_once(sitl_factory) -> None:
+    s = sitl_factory(3, speedup=1.0)
+    q = Qgc(s)
+    try:
+        hb = next(m for _i, _f, m in q.frames(10.0) if m is not None and m.get_type() == "HEARTBEAT")
+        # QGC takes a vehicle from a non-GCS heartbeat of a nonzero sysid; PX4 firmware plugin
+        assert hb.get_srcSystem() == 3 and hb.get_srcComponent() == 1
+        assert hb.type == mav.MAV_TYPE_AIRSHIP and hb.autopilot == mav.MAV_AUTOPILOT_PX4
+        q.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+
+        # 1. AUTOPILOT_VERSION: the capabilities decide MAVLink 2, MISSION_INT, COMMAND_INT
+        got: dict[int, list] = {}
+        keep = lambda i, f, m: got.setdefault(i, []).append((f, m))
+        q.request_message(mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        t0 = time.monotonic()
+        ack = q.ack_of(mav.MAV_CMD_REQUEST_MESSAGE, keep=keep)
+        assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+        assert time.monotonic() - t0 < 1.0
+        av = got[mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION][0][1]
+        need = (mav.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mav.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | mav.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+        assert av.capabilities & need == need and av.uid != 0
+
+        # 2. PROTOCOL_VERSION (MAVLink 2 only, not in pymavlink's dialect): without it QGC falls
+        #    back to MAVLink 1 on every link
+        got.clear()
+        q.request_message(PROTOCOL_VERSION_ID)
+        ack = q.ack_of(mav.MAV_CMD_REQUEST_MESSAGE, keep=keep)
+        assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+        frames = [f for f, _m in got.get(PROTOCOL_VERSION_ID, [])]
+        assert frames, "no PROTOCOL_VERSION"
+        version, min_version, max_version = _protocol_version_payload(frames[0])
+        assert max_version >= 200 and min_version <= 100 < version <= max_version
+        # The deprecated command older QGC versions send gets the same answer
+        got.clear()
+        q.send(mav.MAVLink_command_long_message(3, 1, mav.MAV_CMD_REQUEST_PROTOCOL_VERSION, 0, 1, 0, 0, 0, 0, 0, 0))
+        ack = q.ack_of(mav.MAV_CMD_REQUEST_PROTOCOL_VERSION, keep=keep)
+        assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED and got.get(PROTOCOL_VERSION_ID)
+
+        # 3-4. Component information and standard modes: not offered, refused at once (QGC goes on
+        #      on the refusal; silence would cost it its retries)
+        for msgid in (COMPONENT_METADATA_ID, COMPONENT_INFORMATION_ID, AVAILABLE_MODES_ID):
+            t0 = time.monotonic()
+            q.request_message(msgid)
+            ack = q.ack_of(mav.MAV_CMD_REQUEST_MESSAGE)
+            assert ack is not None and ack.result != mav.MAV_RESULT_ACCEPTED, msgid
+            assert time.monotonic() - t0 < 1.0
+
+        # 5. Parameters: every index once, one count
+        q.send(mav.MAVLink_param_request_list_message(3, 1))
+        values = {}
+        for _i, _f, m in q.frames(3.0):
+            if m is not None and m.get_type() == "PARAM_VALUE":
+                values[m.param_index] = m
+                if len(values) == m.param_count:
+                    break
+        counts = {m.param_count for m in values.values()}
+        assert len(counts) == 1 and sorted(values) == list(range(counts.pop()))
+
+        # 6. Mission: the count of the plan type asked for (none uploaded yet)
+        q.send(mav.MAVLink_mission_request_list_message(3, 1, mav.MAV_MISSION_TYPE_MISSION))
+        mc = next((m for _i, _f, m in q.frames(2.0) if m is not None and m.get_type() == "MISSION_COUNT"), None)
+        assert mc is not None and mc.count == 0 and mc.mission_type == mav.MAV_MISSION_TYPE_MISSION
+    finally:
+        q.close()
