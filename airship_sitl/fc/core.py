@@ -618,7 +618,7 @@ class FlightController:
             raise Denied(Reason.NO_SETPOINT, "offboard: no setpoint stream")
         if mode is FlightMode.MISSION and len(self.mission.mission) <= self.sequencer.first_seq:
             raise Denied(Reason.NO_MISSION, "mission: no mission uploaded")
-        if mode in (FlightMode.TAKEOFF, FlightMode.LAND, FlightMode.RTL):
+        if mode in (FlightMode.LAND, FlightMode.RTL) or (mode is FlightMode.TAKEOFF and not self._takeoff_before_arming()):
             self._require_armed(mode.value.lower())
         if mode is FlightMode.TAKEOFF:
             self._start_takeoff(math.nan)
@@ -637,6 +637,10 @@ class FlightController:
                 return
             self.armed = True
             self._hold_target = None
+            if self.mode is FlightMode.TAKEOFF and self._takeoff_target is not None:
+                # Taken off where it is now: a disarmed airship drifts with the air meanwhile.
+                s = self.airship.state
+                self._takeoff_target = (float(s.p_ned_m[0]), float(s.p_ned_m[1]), self._takeoff_target[2])
             if self.mode is FlightMode.MISSION:
                 self.sequencer.start()
                 self._mission_events()
@@ -690,8 +694,15 @@ class FlightController:
         self._set_mode(FlightMode.TAKEOFF, announce=f"takeoff to {h:.1f} m")
 
     def op_takeoff(self, alt_param: float) -> None:
-        self._require_armed("takeoff")
+        if not self._takeoff_before_arming():
+            self._require_armed("takeoff")
         self._start_takeoff(alt_param)
+
+    def _takeoff_before_arming(self) -> bool:
+        """PX4 takes NAV_TAKEOFF (or the Takeoff mode) disarmed and climbs once armed: the order
+        QGroundControl's Takeoff action uses (it arms only after the takeoff is accepted,
+        PX4FirmwarePlugin::guidedModeTakeoff). ArduPilot refuses a takeoff before arming."""
+        return self.cfg.personality is Personality.PX4
 
     def _latlon_ned(self, lat: float, lon: float, alt_amsl: float) -> tuple[float, float, float]:
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):

@@ -13,6 +13,7 @@ MAVLink 1.
 
 from __future__ import annotations
 
+import math
 import os
 import socket
 import struct
@@ -20,12 +21,15 @@ import time
 
 os.environ.setdefault("MAVLINK20", "1")
 
+import pymap3d
 from pymavlink.dialects.v20 import ardupilotmega as mav
 from pymavlink.generator.mavcrc import x25crc
 
 from airship_common.mavframes import V2_MAGIC, decode_frame, split_frames
 
 QGC_SYSID, QGC_COMPID = 255, 190
+NAN = math.nan
+HOME = (47.397742, 8.545594, 488.0)  # as in conftest.py
 PROTOCOL_VERSION_ID = 300
 COMPONENT_METADATA_ID = 397
 COMPONENT_INFORMATION_ID = 395
@@ -151,5 +155,86 @@ def test_qgroundcontrol_connect_sequence_is_answered_at_once(sitl_factory) -> No
         q.send(mav.MAVLink_mission_request_list_message(3, 1, mav.MAV_MISSION_TYPE_MISSION))
         mc = next((m for _i, _f, m in q.frames(2.0) if m is not None and m.get_type() == "MISSION_COUNT"), None)
         assert mc is not None and mc.count == 0 and mc.mission_type == mav.MAV_MISSION_TYPE_MISSION
+    finally:
+        q.close()
+
+
+def _px4_mode(main: int, sub: int) -> int:
+    return (main << 16) | (sub << 24)
+
+
+PX4_TAKEOFF, PX4_HOLD, PX4_RTL = _px4_mode(4, 2), _px4_mode(4, 3), _px4_mode(4, 5)
+
+
+def test_qgroundcontrol_guided_actions_fly_the_vehicle(sitl_factory) -> None:
+    """QGC's Fly View actions for a PX4 vehicle, as PX4FirmwarePlugin sends them: Takeoff
+    (NAV_TAKEOFF disarmed, AMSL; arm once accepted), Change Altitude (DO_REPOSITION, lat/lon NaN),
+    Go To Location (COMMAND_INT DO_REPOSITION, frame GLOBAL, AMSL), Pause (SET_MODE Hold), Return
+    (SET_MODE RTL). Judged on what the vehicle reports: COMMAND_ACKs, the heartbeat's mode and
+    armed bit, GLOBAL_POSITION_INT."""
+    s = sitl_factory(3, speedup=20.0)
+    q = Qgc(s)
+    state: dict = {}
+
+    def watch(wall_s: float, until=None):
+        for _i, _f, m in q.frames(wall_s):
+            if m is None or m.get_srcSystem() != 3:
+                continue
+            if m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1:
+                state["mode"], state["armed"] = m.custom_mode, bool(m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+            elif m.get_type() == "GLOBAL_POSITION_INT":
+                state["gpi"] = m
+            elif m.get_type() == "COMMAND_ACK":
+                state.setdefault("acks", []).append((m.command, m.result))
+            if until is not None and until():
+                return True
+        return False
+
+    def command(cmd: int, *p, frame=None):
+        state["acks"] = []
+        p = list(p) + [0.0] * (7 - len(p))
+        if frame is None:
+            q.send(mav.MAVLink_command_long_message(3, 1, cmd, 0, *p))
+        else:
+            q.send(mav.MAVLink_command_int_message(3, 1, frame, cmd, 0, 0, *p[:4], int(p[4]), int(p[5]), p[6]))
+        assert watch(3.0, lambda: any(c == cmd for c, _r in state.get("acks", [])))
+        return next(r for c, r in state["acks"] if c == cmd)
+
+    def set_mode(custom_mode: int) -> None:
+        q.send(mav.MAVLink_set_mode_message(3, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_mode))
+        assert watch(3.0, lambda: state.get("mode") == custom_mode), state.get("mode")
+
+    def h_rel() -> float:
+        return state["gpi"].relative_alt / 1000.0
+
+    try:
+        assert watch(10.0, lambda: "gpi" in state and "mode" in state)
+        home_amsl = HOME[2]
+        # Takeoff: accepted disarmed, then armed by QGC, the vehicle climbs to 6 m and holds
+        assert command(mav.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, home_amsl + 6.0) == mav.MAV_RESULT_ACCEPTED
+        assert watch(2.0, lambda: state.get("mode") == PX4_TAKEOFF) and not state["armed"]
+        assert command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mav.MAV_RESULT_ACCEPTED
+        assert watch(20.0, lambda: state.get("mode") == PX4_HOLD), "takeoff never completed"
+        assert state["armed"]          # "takeoff complete" within NAV_ALT_RAD, then it holds 6 m
+        assert watch(20.0, lambda: abs(h_rel() - 6.0) < 1.0), h_rel()
+        # Change Altitude: +4 m at the current position
+        assert command(mav.MAV_CMD_DO_REPOSITION, -1, mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0,
+                       NAN, NAN, NAN, home_amsl + 10.0) == mav.MAV_RESULT_ACCEPTED
+        assert watch(20.0, lambda: abs(h_rel() - 10.0) < 1.0), h_rel()
+        # Go To Location: 40 m north of home, same altitude
+        lat, lon, _ = pymap3d.ned2geodetic(40.0, 0.0, 0.0, *HOME)
+        assert command(mav.MAV_CMD_DO_REPOSITION, -1, mav.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, NAN,
+                       lat * 1e7, lon * 1e7, home_amsl + 10.0, frame=mav.MAV_FRAME_GLOBAL) == mav.MAV_RESULT_ACCEPTED
+
+        def north_m() -> float:
+            g = state["gpi"]
+            n, _e, _d = pymap3d.geodetic2ned(g.lat / 1e7, g.lon / 1e7, g.alt / 1000.0, *HOME)
+            return n
+        assert watch(30.0, lambda: north_m() > 30.0), north_m()
+        assert state["mode"] == PX4_HOLD
+        # Pause, then Return: modes as QGC sets them for PX4 (SET_MODE, no ack: the heartbeat says)
+        set_mode(PX4_HOLD)
+        set_mode(PX4_RTL)
+        assert watch(30.0, lambda: north_m() < 25.0), north_m()   # heading home
     finally:
         q.close()

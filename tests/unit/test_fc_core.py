@@ -104,7 +104,6 @@ def test_heartbeat_identifies_an_airship_on_component_1() -> None:
     (400, (2,), Reason.OUT_OF_RANGE),                     # arm param1 must be 0/1
     (400, (math.inf,), Reason.NOT_FINITE),
     (22, (NAN,) * 6 + (math.inf,), Reason.NOT_FINITE),    # takeoff to infinity
-    (22, (), Reason.NOT_ARMED),                           # takeoff disarmed
     (176, (1, 9, 0), Reason.UNKNOWN_MODE),
     (176, (1, NAN, 0), Reason.NOT_FINITE),
     (178, (1, 100.0, -1), Reason.OUT_OF_RANGE),           # faster than u_max
@@ -122,6 +121,23 @@ def test_bad_commands_are_denied_with_reason(command, params, reason) -> None:
     assert ack.result == mav.MAV_RESULT_DENIED and ack.result_param2 == int(reason)
     assert any("denied" in t for t in v.texts())
     assert v.fc.counters["commands_denied"] == 1
+
+
+def test_takeoff_before_arming_px4_as_qgroundcontrol_sends_it_ardupilot_refuses() -> None:
+    # QGC's PX4 Takeoff action: NAV_TAKEOFF disarmed (p1 -1, p4-p6 NaN, p7 AMSL), then arm
+    v = Vehicle()
+    assert v.cmd(22, -1, 0, 0, NAN, NAN, NAN, ORIGIN.alt_m + 6.0).result == mav.MAV_RESULT_ACCEPTED
+    assert v.fc.mode is FlightMode.TAKEOFF and not v.fc.armed
+    v.run(5.0)
+    assert v.fc.state.h_up_m == pytest.approx(0.0, abs=0.05)      # disarmed: thrusters off
+    assert v.cmd(400, 1).result == mav.MAV_RESULT_ACCEPTED
+    v.run(120.0, until=lambda: v.fc.mode is FlightMode.HOLD)
+    assert v.fc.mode is FlightMode.HOLD and "takeoff complete" in v.texts()
+    assert v.fc.state.h_up_m == pytest.approx(6.0, abs=v.fc.params["NAV_ALT_RAD"] + 0.5)
+    a = Vehicle(Personality.ARDUPILOT)
+    ack = a.cmd(22, 0, 0, 0, NAN, NAN, NAN, 6.0)
+    assert ack.result == mav.MAV_RESULT_DENIED and ack.result_param2 == int(Reason.NOT_ARMED)
+    assert a.fc.mode is not FlightMode.TAKEOFF
 
 
 def test_unknown_command_is_unsupported_not_silent() -> None:
