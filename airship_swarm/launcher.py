@@ -112,6 +112,7 @@ class Swarm:
         self._stop_clock = threading.Event()
         self._clock_cv = threading.Condition()
         self._pause_at = float("inf")
+        self._clock_held = False   # the clock thread stands at a hold (no tick under way)
         self.clock_error: Optional[BaseException] = None
         self.lost: list[tuple[str, int]] = []
         self.failed = False
@@ -318,8 +319,10 @@ class Swarm:
                             # tick timeout: a ground-station step is its own round trips.
                             self.master.hold()
                         held = True
+                        self._clock_held = True
                         self._clock_cv.notify_all()
                         self._clock_cv.wait(timeout=0.2)
+                    self._clock_held = False
                 if self._stop_clock.is_set():
                     break
                 if held:
@@ -384,14 +387,23 @@ class Swarm:
         with self._clock_cv:
             self._pause_at = t_s
             self._clock_cv.notify_all()
-            while self.sim_time() < t_s - 1e-9:
+            # Until the clock thread stands at the hold: a t_s already passed stops it after the
+            # tick it may be stepping, and only then is every participant's tick acknowledged
+            # (each SITL's .tlog written out up to it).
+            while self.sim_time() < t_s - 1e-9 or not self._clock_held:
                 self.check_children()
                 if self.clock_error is not None:
                     raise RuntimeError(f"lockstep clock failed: {self.clock_error}")
+                if self._stop_clock.is_set():
+                    break
                 if time.monotonic() > deadline:
                     raise TimeoutError(f"sim time {self.sim_time():.1f} s did not reach {t_s:.1f} s")
                 self._clock_cv.wait(timeout=0.2)
         return self.sim_time()
+
+    def hold(self, wall_timeout_s: float = 60.0) -> float:
+        """Hold the clock after the tick it is at (or stepping); returns that sim time."""
+        return self.run_until(self.sim_time(), wall_timeout_s)
 
     def run_free(self) -> None:
         """Let the clock run on without a stop time."""

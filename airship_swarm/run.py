@@ -165,6 +165,8 @@ def fly(swarm: Swarm, progress=None) -> RunResult:
             # The vehicle completes the mission at its acceptance radius; the lead's dynamics
             # then bring it to rest its stop distance short of the target. Fly that out.
             swarm.run_until(min(t_max, swarm.sim_time() + AFTER_COMPLETE_S))
+        else:
+            swarm.hold()   # every airship's record ends at the same tick, wherever it is kept
         return RunResult(completed, swarm.sim_time(), time.monotonic() - wall0)
     finally:
         for c in clients.values():
@@ -197,8 +199,8 @@ def run_scenario(scenario: Scenario, out_dir: Path, speedup: Optional[float], se
         result = fly(swarm, progress)
         elsewhere = [i for i in scenario.airship_ids if i not in part.airship_ids]
         if elsewhere:
-            # The clock is held after a tick every SITL acknowledged, so their files hold it all
-            # (airship_sitl.fc.runner: the .tlog is flushed before each ack).
+            # fly() returns with the clock held after a tick every SITL acknowledged, so their
+            # files hold it all (airship_sitl.fc.runner: the .tlog is written out before each ack).
             assert swarm.bus is not None
             fetch_tlogs(swarm.bus.session, swarm.bus.swarm_id, elsewhere, tlogs)
     report = build_report(scenario, tlogs, out_dir)

@@ -49,3 +49,18 @@ def test_tlogs_hold_the_last_tick_as_soon_as_the_clock_stops(flight) -> None:
         for i, log in logs.items():
             # GLOBAL_POSITION_INT streams at 5 Hz: the newest sample is within 0.2 s of the tick
             assert t_end - 0.2 - 1e-6 <= log.track.t_s[-1] <= t_end + 1e-6, (t_end, i, log.track.t_s[-3:])
+
+
+def test_a_free_running_clock_holds_at_once_with_every_record_complete(flight) -> None:
+    """`Swarm.hold()` (what `airship-swarm run` does when a mission runs out of time before the
+    report): the clock stops after the tick it is stepping and every .tlog ends there."""
+    f = flight(PAIR, port_offset=4000, hold_at_s=0.0)
+    f.swarm.run_free()
+    time.sleep(1.0)
+    t_held = f.swarm.hold()
+    assert t_held > 1.0
+    logs = f.logs()
+    time.sleep(0.5)
+    assert f.t_s == t_held                    # nothing ticked after the hold
+    for i, log in logs.items():
+        assert t_held - 0.2 - 1e-6 <= log.track.t_s[-1] <= t_held + 1e-6, (t_held, i, log.track.t_s[-3:])
