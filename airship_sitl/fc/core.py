@@ -593,6 +593,10 @@ class FlightController:
     def _disarm(self, why: str) -> None:
         self.armed = False
         self._hold_target = None
+        if self.mode is FlightMode.TAKEOFF:
+            # A takeoff aborted by disarming is over: the next arm must not climb on its own.
+            self._takeoff_target = None
+            self._set_mode(FlightMode.HOLD)
         self.sequencer.pause()
         self._mission_events()
         self.outbox.statustext(mav.MAV_SEVERITY_INFO, f"disarmed: {why}")
@@ -689,7 +693,13 @@ class FlightController:
         if h <= 0:
             raise Denied(Reason.OUT_OF_RANGE, f"takeoff: altitude {h:.1f} m above home must be > 0")
         s = self.airship.state
-        self._takeoff_target = (float(s.p_ned_m[0]), float(s.p_ned_m[1]), self._alt_target_d(h))
+        d = self._alt_target_d(h)
+        if float(s.p_ned_m[2]) < d:
+            # As PX4: a takeoff never descends (an airship may float above the takeoff altitude).
+            d = float(s.p_ned_m[2])
+            h = self.home_ned[2] - d
+            self.outbox.statustext(mav.MAV_SEVERITY_INFO, "already higher than takeoff altitude")
+        self._takeoff_target = (float(s.p_ned_m[0]), float(s.p_ned_m[1]), d)
         self.failsafe = False
         self._set_mode(FlightMode.TAKEOFF, announce=f"takeoff to {h:.1f} m")
 

@@ -29,7 +29,7 @@ class MAVLink_protocol_version_message(mav.MAVLink_message):
     id = MAVLINK_MSG_ID_PROTOCOL_VERSION
     msgname = "PROTOCOL_VERSION"
     fieldnames = ["version", "min_version", "max_version", "spec_version_hash", "library_version_hash"]
-    ordered_fieldnames = fieldnames
+    ordered_fieldnames = list(fieldnames)   # already in wire order (no field is wider than 2 B)
     fieldtypes = ["uint16_t", "uint16_t", "uint16_t", "uint8_t", "uint8_t"]
     fielddisplays_by_name: dict[str, str] = {}
     fieldenums_by_name: dict[str, str] = {}

@@ -187,7 +187,7 @@ class Runner:
         self.flush()
         # Before the ack: once the master has every ack of tick k, each .tlog holds all its
         # airship sent up to tick k (a test or the report reads it at once, no flush period to
-        # wait out); while held, every reply is on disk one pass after it was sent.
+        # wait out); while held, every reply is on disk in the pass that sent it.
         for link in self._socks:
             if link.codec.tlog is not None:
                 link.codec.tlog.flush()

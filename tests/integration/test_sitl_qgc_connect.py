@@ -118,11 +118,14 @@ def test_qgroundcontrol_connect_sequence_is_answered_at_once(sitl_factory) -> No
         # 2. PROTOCOL_VERSION (MAVLink 2 only, not in pymavlink's dialect): without it QGC falls
         #    back to MAVLink 1 on every link
         got.clear()
+        t0 = time.monotonic()
         q.request_message(PROTOCOL_VERSION_ID)
         ack = q.ack_of(mav.MAV_CMD_REQUEST_MESSAGE, keep=keep)
         assert ack is not None and ack.result == mav.MAV_RESULT_ACCEPTED
+        assert time.monotonic() - t0 < 1.0
         frames = [f for f, _m in got.get(PROTOCOL_VERSION_ID, [])]
         assert frames, "no PROTOCOL_VERSION"
+        assert (frames[0][5], frames[0][6]) == (3, 1)          # from the autopilot component
         version, min_version, max_version = _protocol_version_payload(frames[0])
         assert max_version >= 200 and min_version <= 100 < version <= max_version
         # The deprecated command older QGC versions send gets the same answer
@@ -137,7 +140,9 @@ def test_qgroundcontrol_connect_sequence_is_answered_at_once(sitl_factory) -> No
             t0 = time.monotonic()
             q.request_message(msgid)
             ack = q.ack_of(mav.MAV_CMD_REQUEST_MESSAGE)
-            assert ack is not None and ack.result != mav.MAV_RESULT_ACCEPTED, msgid
+            # DENIED with reason 8 (UNKNOWN_MESSAGE): final, not IN_PROGRESS or TEMPORARILY_REJECTED,
+            # which would make QGC wait or retry
+            assert ack is not None and (ack.result, ack.result_param2) == (mav.MAV_RESULT_DENIED, 8), msgid
             assert time.monotonic() - t0 < 1.0
 
         # 5. Parameters: every index once, one count
@@ -232,9 +237,13 @@ def test_qgroundcontrol_guided_actions_fly_the_vehicle(sitl_factory) -> None:
             return n
         assert watch(30.0, lambda: north_m() > 30.0), north_m()
         assert state["mode"] == PX4_HOLD
-        # Pause, then Return: modes as QGC sets them for PX4 (SET_MODE, no ack: the heartbeat says)
-        set_mode(PX4_HOLD)
+        # Return, then Pause: modes as QGC sets them for PX4 (SET_MODE, no ack: the heartbeat says)
         set_mode(PX4_RTL)
         assert watch(30.0, lambda: north_m() < 25.0), north_m()   # heading home
+        set_mode(PX4_HOLD)                                          # from RTL: a real change
+        n_pause = north_m()
+        # It holds where it was paused (drag alone brakes an AS800: it coasts on, then comes back)
+        assert watch(20.0, lambda: abs(north_m() - n_pause) < 5.0 and state["gpi"].vx ** 2 + state["gpi"].vy ** 2 < 400)
+        assert state["mode"] == PX4_HOLD and state["armed"]
     finally:
         q.close()

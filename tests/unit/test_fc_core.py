@@ -132,8 +132,24 @@ def test_takeoff_before_arming_px4_as_qgroundcontrol_sends_it_ardupilot_refuses(
     assert v.fc.state.h_up_m == pytest.approx(0.0, abs=0.05)      # disarmed: thrusters off
     assert v.cmd(400, 1).result == mav.MAV_RESULT_ACCEPTED
     v.run(120.0, until=lambda: v.fc.mode is FlightMode.HOLD)
-    assert v.fc.mode is FlightMode.HOLD and "takeoff complete" in v.texts()
-    assert v.fc.state.h_up_m == pytest.approx(6.0, abs=v.fc.params["NAV_ALT_RAD"] + 0.5)
+    assert v.fc.mode is FlightMode.HOLD and "takeoff complete" in v.texts()   # within NAV_ALT_RAD
+    v.run(60.0)
+    assert v.fc.state.h_up_m == pytest.approx(6.0, abs=1.0)                  # and holds 6 m
+    # Disarmed during the takeoff (on the ground): the takeoff is over, the next arm holds
+    w = Vehicle()
+    assert w.cmd(400, 1).result == 0 and w.cmd(22, -1, 0, 0, NAN, NAN, NAN, ORIGIN.alt_m + 6.0).result == 0
+    assert w.cmd(400, 0).result == 0
+    assert w.fc.mode is FlightMode.HOLD
+    assert w.cmd(400, 1).result == 0
+    w.run(30.0)
+    assert w.fc.state.h_up_m < 0.5 and "takeoff complete" not in w.texts()
+    # A takeoff never descends: floating at 20 m, a takeoff to MIS_TAKEOFF_ALT (10 m) holds 20 m
+    hi = Vehicle(start_h=20.0)
+    assert hi.cmd(22, -1, 0, 0, NAN, NAN, NAN, NAN).result == 0
+    assert "already higher than takeoff altitude" in hi.texts()
+    assert hi.cmd(400, 1).result == 0
+    hi.run(30.0)
+    assert hi.fc.state.h_up_m == pytest.approx(20.0, abs=1.0)
     a = Vehicle(Personality.ARDUPILOT)
     ack = a.cmd(22, 0, 0, 0, NAN, NAN, NAN, 6.0)
     assert ack.result == mav.MAV_RESULT_DENIED and ack.result_param2 == int(Reason.NOT_ARMED)
