@@ -22,7 +22,8 @@ Supported items and what they do (nav items whose x = y = 0 mean "the current po
 - NAV_RETURN_TO_LAUNCH (20): fly to home at RTL_RETURN_ALT, then continue (hold if last).
 - NAV_LAND (21): fly to the point, descend at MPC_LAND_SPEED to home altitude; landed ends
   the mission and the core disarms.
-- NAV_TAKEOFF (22): climb to the item altitude at the current (or given) horizontal position.
+- NAV_TAKEOFF (22): climb to the item altitude at the current (or given) horizontal position;
+  reached at once by an airship already above it.
 - NAV_LOITER_TO_ALT (31): fly to the point, reached when the altitude is within NAV_ALT_RAD.
 - DO_CHANGE_SPEED (178): p2 = speed m/s (-1/NaN: no change, -2: back to MPC_XY_CRUISE).
 - MAV_CMD_FORMATION_SWITCH (31010, airship_common.mavlink_ids): p1 = formation index. When the
@@ -532,7 +533,9 @@ class MissionSequencer:
                 self._advance(t_s)
             return PositionTarget(self._target, None, ctx.land_speed_mps)
         if cmd == mav.MAV_CMD_NAV_TAKEOFF:
-            arrived = dv <= ctx.alt_rad_m
+            # Reached at its altitude or above it: a takeoff never descends (as PX4), e.g. the
+            # Takeoff item QGroundControl plans first, uploaded to an airship already aloft.
+            arrived = dv <= ctx.alt_rad_m or p[2] <= tgt[2]
         elif cmd == mav.MAV_CMD_NAV_LOITER_TO_ALT:
             arrived = dh <= acc and dv <= ctx.alt_rad_m
         else:

@@ -176,6 +176,23 @@ def test_sequencer_flies_items_and_announces_formation_switch() -> None:
     assert s.state == mav.MISSION_STATE_COMPLETE and s.current == 3
 
 
+def test_takeoff_item_below_the_airship_is_reached_at_once_not_descended_to() -> None:
+    # QGroundControl plans a Takeoff item first; the airship flies at 40 m already
+    items = [MissionItem(0, 3, mav.MAV_CMD_NAV_TAKEOFF, 0, 1, 0, 0, 0, math.nan, 0, 0, 10.0),
+             MissionItem(1, 6, 16, 0, 1, 0, 0, 0, math.nan, int((LAT0 + 50 / 111e3) * 1e7), int(LON0 * 1e7), 40.0)]
+    s = MissionSequencer()
+    s.load(items)
+    assert s.start()
+    ref = s.update((0.0, 0.0, -40.0), 0.0, _ctx())
+    assert ("reached", 0) in [(e.kind, e.seq) for e in s.events] and s.current == 1
+    assert ref.p_ned_m[0] == pytest.approx(50.0, abs=0.01) and ref.p_ned_m[2] == pytest.approx(-40.0)
+    s = MissionSequencer()          # from below, it still climbs to the item's altitude
+    s.load(items)
+    assert s.start()
+    ref = s.update((0.0, 0.0, 0.0), 0.0, _ctx())
+    assert s.current == 0 and ref.p_ned_m[2] == pytest.approx(-10.0)
+
+
 def test_ardupilot_sequencer_skips_home_item() -> None:
     s = MissionSequencer(first_seq=1)
     s.load([MissionItem(0, 0, 16, 0, 1, 0, 0, 0, 0, int(LAT0 * 1e7), int(LON0 * 1e7), 500.0)])
