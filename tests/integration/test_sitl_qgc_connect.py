@@ -247,3 +247,66 @@ def test_qgroundcontrol_guided_actions_fly_the_vehicle(sitl_factory) -> None:
         assert state["mode"] == PX4_HOLD and state["armed"]
     finally:
         q.close()
+
+
+PX4_MISSION = _px4_mode(4, 4)
+
+
+def test_qgroundcontrol_plan_upload_and_start_mission(sitl_factory) -> None:
+    """A plan as QGC uploads it to a PX4 vehicle (MISSION_COUNT with QGC's opaque_id extension,
+    MISSION_ITEM_INT in frame GLOBAL_RELATIVE_ALT, a Takeoff item first) and its Start Mission
+    (SET_MODE Mission while disarmed, then arm, PX4FirmwarePlugin::startMission). Judged on
+    MISSION_ACK, MISSION_ITEM_REACHED, MISSION_CURRENT and GLOBAL_POSITION_INT."""
+    s = sitl_factory(3, speedup=20.0)
+    q = Qgc(s)
+    try:
+        assert any(m is not None and m.get_type() == "HEARTBEAT" for _i, _f, m in q.frames(5.0))
+        wps = [(mav.MAV_CMD_NAV_TAKEOFF, 0.0), (mav.MAV_CMD_NAV_WAYPOINT, 40.0), (mav.MAV_CMD_NAV_WAYPOINT, 80.0)]
+        # MISSION_COUNT with opaque_id (uint32 extension of newer MAVLink, unknown to pymavlink
+        # 2.4.50): QGC 4.4+ sends it; the vehicle must read the count regardless
+        count = mav.MAVLink_mission_count_message(3, 1, len(wps), mav.MAV_MISSION_TYPE_MISSION)
+        frame = bytearray(count.pack(q.enc))
+        payload = struct.pack("<HBBBI", len(wps), 3, 1, 0, 0x0BADCAFE)
+        frame = bytearray([0xFD, len(payload)]) + frame[2:10] + payload
+        crc = x25crc(frame[1:])
+        crc.accumulate([mav.MAVLink_mission_count_message.crc_extra])
+        q.sock.sendto(bytes(frame) + struct.pack("<H", crc.crc), q.vehicle_addr)
+        ack = None
+        for _i, _f, m in q.frames(5.0):
+            if m is None:
+                continue
+            if m.get_type() in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+                cmd, north = wps[m.seq]
+                lat, lon, _ = pymap3d.ned2geodetic(north, 0.0, 0.0, *HOME)
+                q.send(mav.MAVLink_mission_item_int_message(
+                    3, 1, m.seq, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, cmd, 0, 1, 0, 0, 0, NAN,
+                    int(lat * 1e7), int(lon * 1e7), 8.0, mav.MAV_MISSION_TYPE_MISSION))
+            elif m.get_type() == "MISSION_ACK":
+                ack = m
+                break
+        assert ack is not None and ack.type == mav.MAV_MISSION_ACCEPTED
+        # Start Mission: the mode first (disarmed), then arm
+        q.send(mav.MAVLink_set_mode_message(3, mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, PX4_MISSION))
+        assert any(m is not None and m.get_type() == "HEARTBEAT" and m.get_srcComponent() == 1
+                   and m.custom_mode == PX4_MISSION for _i, _f, m in q.frames(3.0))
+        q.send(mav.MAVLink_command_long_message(3, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+        reached, complete, north = set(), False, 0.0
+        for _i, _f, m in q.frames(40.0):
+            if m is None or m.get_srcSystem() != 3:
+                continue
+            t = m.get_type()
+            if t == "MISSION_ITEM_REACHED":
+                reached.add(m.seq)
+            elif t == "MISSION_CURRENT" and m.mission_state == mav.MISSION_STATE_COMPLETE:
+                complete = True
+            elif t == "GLOBAL_POSITION_INT":
+                north = pymap3d.geodetic2ned(m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0, *HOME)[0]
+            if complete and reached >= {0, 1, 2}:
+                break
+        assert reached >= {0, 1, 2} and complete, (reached, complete, north)
+        for _i, _f, m in q.frames(3.0):        # completed at the acceptance radius: it comes to rest at the last waypoint
+            if m is not None and m.get_type() == "GLOBAL_POSITION_INT":
+                north = pymap3d.geodetic2ned(m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0, *HOME)[0]
+        assert abs(north - 80.0) < 10.0, north
+    finally:
+        q.close()
