@@ -162,6 +162,7 @@ class FlightController:
         self._hold_yaw: Optional[float] = None
         self._speed_override: Optional[float] = None
         self._takeoff_target: Optional[tuple[float, float, float]] = None
+        self._takeoff_param = math.nan   # NAV_TAKEOFF param7 of the takeoff in progress
         self._land_ne: Optional[tuple[float, float]] = None
         self._land_descending = False
         self._land_d = 0.0
@@ -639,12 +640,12 @@ class FlightController:
         if arm:
             if self.armed:
                 return
+            if self.mode is FlightMode.TAKEOFF and self._takeoff_target is not None:
+                # A takeoff taken disarmed starts from what holds now: where the airship has
+                # drifted with the air, the home and MIS_TAKEOFF_ALT of now (a denial refuses the arm).
+                self._start_takeoff(self._takeoff_param)
             self.armed = True
             self._hold_target = None
-            if self.mode is FlightMode.TAKEOFF and self._takeoff_target is not None:
-                # Taken off where it is now: a disarmed airship drifts with the air meanwhile.
-                s = self.airship.state
-                self._takeoff_target = (float(s.p_ned_m[0]), float(s.p_ned_m[1]), self._takeoff_target[2])
             if self.mode is FlightMode.MISSION:
                 self.sequencer.start()
                 self._mission_events()
@@ -700,6 +701,7 @@ class FlightController:
             h = self.home_ned[2] - d
             self.outbox.statustext(mav.MAV_SEVERITY_INFO, "already higher than takeoff altitude")
         self._takeoff_target = (float(s.p_ned_m[0]), float(s.p_ned_m[1]), d)
+        self._takeoff_param = alt_param
         self.failsafe = False
         self._set_mode(FlightMode.TAKEOFF, announce=f"takeoff to {h:.1f} m")
 

@@ -150,6 +150,14 @@ def test_takeoff_before_arming_px4_as_qgroundcontrol_sends_it_ardupilot_refuses(
     assert hi.cmd(400, 1).result == 0
     hi.run(30.0)
     assert hi.fc.state.h_up_m == pytest.approx(20.0, abs=1.0)
+    # Taken disarmed with NaN altitude: MIS_TAKEOFF_ALT as it is when armed decides
+    late = Vehicle()
+    assert late.cmd(22, -1, 0, 0, NAN, NAN, NAN, NAN).result == 0
+    late.fc.params.set("MIS_TAKEOFF_ALT", 4.0)
+    assert late.cmd(400, 1).result == 0
+    late.run(120.0, until=lambda: late.fc.mode is FlightMode.HOLD)
+    late.run(60.0)
+    assert late.fc.state.h_up_m == pytest.approx(4.0, abs=1.0) and "takeoff to 4.0 m" in late.texts()
     a = Vehicle(Personality.ARDUPILOT)
     ack = a.cmd(22, 0, 0, 0, NAN, NAN, NAN, 6.0)
     assert ack.result == mav.MAV_RESULT_DENIED and ack.result_param2 == int(Reason.NOT_ARMED)
