@@ -230,10 +230,12 @@ def router_config(
     `client_config`.
 
     ``connect_routers`` are other hosts' routers (multi-host); ``auth`` is this router's own
-    credentials when it connects to them; ``credentials_file`` ('user:password' lines) makes it
-    refuse sessions that do not present one of those credentials. ``lease_ms`` None:
-    `default_lease_ms()`.
+    credentials when it connects to them (default: the first line of ``credentials_file``);
+    ``credentials_file`` ('user:password' lines) makes it refuse sessions that do not present
+    one of those credentials. ``lease_ms`` None: `default_lease_ms()`.
     """
+    if auth is None and credentials_file is not None:
+        auth = read_credentials(credentials_file)
     conf = _common(default_lease_ms() if lease_ms is None else lease_ms, auth)
     conf["mode"] = "router"
     # Without multicast there is nobody to wait for at open; the default delay costs 0.5 s.
@@ -251,12 +253,7 @@ def router_config(
             "retry": {"period_init_ms": 200, "period_max_ms": 2000, "period_increase_factor": 2},
         }
     if credentials_file is not None:
-        if auth is None:
-            raise ValueError("credentials_file needs auth (the router's own user/password)")
-        path = Path(credentials_file)
-        if not path.is_file():
-            raise ValueError(f"credentials_file {str(path)!r} does not exist")
-        conf["transport"]["auth"]["usrpwd"]["dictionary_file"] = str(path)
+        conf["transport"]["auth"]["usrpwd"]["dictionary_file"] = str(credentials_file)
     return _written_over(base, conf)
 
 

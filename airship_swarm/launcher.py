@@ -32,8 +32,7 @@ import zenoh
 
 from airship_common.bus import SwarmBus
 from airship_common.lockstep import LockstepError, LockstepMaster, LockstepWatcher
-from airship_common.zenoh_config import (CREDENTIALS_ENV, LEASE_ENV, loopback_of, open_router, read_credentials,
-                                         router_config)
+from airship_common.zenoh_config import CREDENTIALS_ENV, LEASE_ENV, loopback_of, open_router, router_config
 from airship_sitl.links.ports import default_ports
 from airship_swarm.scenario import Scenario, ScenarioError
 from airship_swarm.tlog_share import TlogServer
@@ -231,9 +230,7 @@ class Swarm:
         base = bus.config_file if bus is not None else None
         try:
             return router_config([*self.router_listen, *self._children_listen], connect_routers=self.router_connect,
-                                 lease_ms=self.scenario.lease_ms,
-                                 auth=None if creds is None else read_credentials(creds), credentials_file=creds,
-                                 base=base)
+                                 lease_ms=self.scenario.lease_ms, credentials_file=creds, base=base)
         except zenoh.ZError as exc:
             if base is None:
                 raise
