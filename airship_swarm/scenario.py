@@ -497,10 +497,9 @@ class Scenario(_Strict):
 
     def host_of(self, airship_id: int) -> HostPart:
         """The bus.hosts part that runs the airship (KeyError without hosts or for another id)."""
-        for h in self.host_names:
-            part = self.host_part(h)
-            if airship_id in part.airship_ids:
-                return part
+        for h in self.bus.hosts if self.bus is not None else []:
+            if airship_id in h.airships:
+                return self.host_part(h.name)
         raise KeyError(f"airship {airship_id} is on no host of bus.hosts")
 
     def host_part(self, name: str | None = None) -> HostPart:

@@ -35,7 +35,6 @@ from ground_station.formations import UploadResult
 from ground_station.mavlink_client import VehicleClient
 
 
-
 class FormationNotHeld(AssertionError):
     """A follower left its formation tolerance inside the window."""
 
@@ -162,10 +161,14 @@ class Flight:
 
     def kill(self, name: str) -> None:
         """SIGKILL one process of the swarm, e.g. 'sitl-1' or 'autopilot-1'."""
-        self.swarm_of(int(name.rsplit("-", 1)[1])).kill(name)
+        self._swarm_running(name).kill(name)
 
     def restart(self, name: str) -> None:
-        self.swarm_of(int(name.rsplit("-", 1)[1])).restart(name)
+        self._swarm_running(name).restart(name)
+
+    def _swarm_running(self, process: str) -> Swarm:
+        """The launcher of a process named '<kind>-<airship id>'."""
+        return self.swarm_of(int(process.rsplit("-", 1)[1]))
 
     # -- what the tlogs say -------------------------------------------------------------------
 

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import zenoh
 
-from airship_common.bus import swarm_prefix
+from airship_common.bus import swarm_prefix, undeclare_all
+
 
 def tlog_key(swarm_id: str, airship_id: int | str) -> str:
     """``airswarm/<swarm>/tlog/<id>`` (``*`` for every airship)."""
@@ -39,8 +40,7 @@ class TlogServer:
         query.reply(query.key_expr, data)
 
     def close(self) -> None:
-        for q in self._queryables:
-            q.undeclare()
+        undeclare_all(self._queryables)
         self._queryables = []
 
 

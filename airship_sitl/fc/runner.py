@@ -133,6 +133,7 @@ class Runner:
         self.pacer = pacer
         self.on_step = on_step
         self._socks = list(self.links.values())
+        self._tlogs = [ln.codec.tlog for ln in self._socks if ln.codec.tlog is not None]
 
     def _io(self, timeout_s: Optional[float], wake: Any = None) -> None:
         """Serve the links that have data within timeout_s; `wake` (a socket): also return
@@ -188,9 +189,8 @@ class Runner:
         # Before the ack: once the master has every ack of tick k, each .tlog holds all its
         # airship sent up to tick k (a test or the report reads it at once, no flush period to
         # wait out); while held, every reply is on disk in the pass that sent it.
-        for link in self._socks:
-            if link.codec.tlog is not None:
-                link.codec.tlog.flush()
+        for tlog in self._tlogs:
+            tlog.flush()
         self.pacer.done()
 
     def run(self, stop: Callable[[], bool]) -> None:
