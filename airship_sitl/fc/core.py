@@ -254,7 +254,7 @@ class FlightController:
         if t == "TIMESYNC":
             if m.tc1 == 0:
                 now_ns = int(self.link_clock.now() * 1e9)
-                self.outbox.send(link, mav.MAVLink_timesync_message(now_ns, m.ts1, m.get_srcSystem(), m.get_srcComponent()))
+                self.outbox.send(link, mav.MAVLink_timesync_message(now_ns, m.ts1))
             return
         if t == "PING":
             if m.target_system == 0:

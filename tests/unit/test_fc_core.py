@@ -297,6 +297,23 @@ def test_request_message_and_message_interval() -> None:
     assert per_link("gcs", "ATTITUDE") == pytest.approx(10, abs=1)
 
 
+def test_timesync_request_is_answered_on_its_link_and_a_reply_is_not() -> None:
+    """MAVSDK and MAVROS send TIMESYNC requests (tc1 = 0); the answer carries our clock in tc1
+    and their ts1 back (it used to raise inside the handler: pymavlink's TIMESYNC has no target
+    fields)."""
+    v = Vehicle()
+    v.run(2.5)
+    v.log.clear()
+    v.send(mav.MAVLink_timesync_message(0, 123_456_789), link="gcs")
+    answers = v.msgs("TIMESYNC")
+    assert [(ln, m.ts1) for _, ln, m in v.log if m.get_type() == "TIMESYNC"] == [("gcs", 123_456_789)]
+    assert answers[0].tc1 == pytest.approx(2.5e9, abs=1e6)
+    v.log.clear()
+    v.send(mav.MAVLink_timesync_message(2_000_000_000, 123_456_789), link="gcs")
+    assert v.msgs("TIMESYNC") == []
+    assert v.fc.counters.get("handler_errors", 0) == 0
+
+
 def test_a_stream_rate_parameter_set_over_mavlink_changes_the_stream_at_once() -> None:
     v = Vehicle()
     per_link = lambda link, kind: sum(1 for _, ln, m in v.log if ln == link and m.get_type() == kind)
