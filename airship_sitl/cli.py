@@ -71,6 +71,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tlog", default=None, help="directory for .tlog files of every link")
     p.add_argument("--tlog-links", default="gcs,api,companion", help="links recorded with --tlog")
     p.add_argument("--speedup", type=float, default=1.0, help="realtime clock: sim time / wall time (> 0)")
+    p.add_argument("--companion-lockstep", action="store_true",
+                   help="with --clock lockstep: the companion steps with this vehicle (airship-autopilot "
+                        "--clock vehicle): each tick ends with a TIMESYNC request on the companion link and "
+                        "the next is stepped once the companion answered it (a companion silent for 2 s is "
+                        "not waited for)")
     p.add_argument("--lockstep-phase", default="sitl",
                    help="the master's phase this SITL steps in (default sitl: before the formation modules)")
     p.add_argument("--clock", choices=["realtime", "lockstep"], default="realtime",
@@ -115,6 +120,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    if args.companion_lockstep and args.clock != "lockstep":
+        raise ValueError("--companion-lockstep needs --clock lockstep (the companion steps with the vehicle's ticks)")
     # heavy imports after argument parsing so --help is fast
     from airship_sitl.airship import Airship
     from airship_sitl.fc.core import FcConfig
@@ -191,7 +198,7 @@ def _run(args: argparse.Namespace) -> int:
 def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus, stack) -> int:
     from airship_sitl.fc.core import FlightController
     from airship_sitl.fc.geo import LocalFrame
-    from airship_sitl.fc.runner import RealTimePacer, Runner, TickPacer
+    from airship_sitl.fc.runner import CompanionLockstep, RealTimePacer, Runner, TickPacer
     from airship_sitl.links.tlog import TlogWriter
     from airship_sitl.links.udp import MavlinkCodec, UdpLink
 
@@ -257,7 +264,8 @@ def _serve(args, airship, cfg, params, ports, key, signed_links, link_names, bus
                 link.codec.set_require_signed(value >= 1)
 
     params.add_listener(on_param)
-    runner = Runner(fc, links, pacer, on_step=on_step)
+    companion = CompanionLockstep() if args.companion_lockstep else None
+    runner = Runner(fc, links, pacer, on_step=on_step, companion=companion)
     stopping = {"flag": False}
 
     def _stop(signum, _frame):

@@ -5,7 +5,8 @@ Pacing is pluggable (`Pacer`): `RealTimePacer` serves sockets until the next phy
 and returns the clock's sim time; `TickPacer` wraps any tick source with `wait_tick(timeout_s)`
 / `ack()` (airship_common.lockstep.LockstepClock, FreeRunningClock) and follows the lockstep
 order: wait for tick -> drain sockets (-> `drained()` on two-phase ticks) -> step to the tick's
-sim time -> send -> ack.
+sim time -> send -> ack. `CompanionLockstep` makes the companion (the formation module) step
+with the vehicle: the run loop steps tick k+1 only once the companion answered tick k.
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ import logging
 import select
 import time
 from typing import Any, Callable, Iterable, Optional, Protocol
+
+from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from airship_common.clock import Clock
 from airship_sitl.fc.core import FlightController
@@ -120,11 +123,62 @@ class TickPacer:
         return not self._ticked
 
 
+class CompanionLockstep:
+    """The companion steps in lockstep with the vehicle (SITL ``--companion-lockstep``,
+    ``airship-autopilot --clock vehicle``).
+
+    Every stepped tick k ends with a TIMESYNC request on the companion link (tc1 = 0, ts1 = the
+    tick's sim time in ns), queued after the tick's telemetry, and the vehicle acknowledges
+    tick k to the lockstep master only once the companion answered it (tc1 != 0, ts1 echoed):
+    when the master has every ack of tick k, every companion's work of tick k is sent, as when
+    the companions were participants of the master themselves, with two Zenoh messages fewer
+    per companion and tick. What arrives meanwhile is read but handled at the next pass
+    (``Runner``), when it was handled before: the flight does not change. A companion that has
+    not answered yet is not waited for; one that leaves a request unanswered for ``timeout_s``
+    of wall time (killed, hung) is not waited for again until it answers again.
+    """
+
+    def __init__(self, link: str = "companion", timeout_s: float = 2.0) -> None:
+        self.link = link
+        self.timeout_s = timeout_s
+        self.asked_ns: Optional[int] = None
+        self.in_step = False
+        """The companion answered an earlier request: it is waited for."""
+        self.timeouts = 0
+
+    def ask(self, fc: FlightController, t_s: float) -> None:
+        """Queue the request of the tick at sim time t_s (s), after its telemetry."""
+        self.asked_ns = round(t_s * 1e9)
+        fc.outbox.send(self.link, mav.MAVLink_timesync_message(0, self.asked_ns))
+
+    def await_answer(self, fc: FlightController, collect: Callable[[float], None]) -> None:
+        """Read the links (``collect(timeout_s)``) until the companion answered the last
+        request, if it is in step."""
+        if self.asked_ns is None:
+            return
+        if not self.in_step:
+            if fc.companion_answer_ns is None:
+                return
+            self.in_step = True
+        deadline = time.monotonic() + self.timeout_s
+        while fc.companion_answer_ns != self.asked_ns:
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                self.in_step = False
+                fc.companion_answer_ns = None
+                self.timeouts += 1
+                log.warning("companion left the tick at t=%.2f s unanswered for %.1f s (wall): "
+                            "not waited for until it answers again", self.asked_ns * 1e-9, self.timeout_s)
+                return
+            collect(left)
+
+
 class Runner:
     """Owns the links of one FlightController and runs its loop until `stop()` returns True."""
 
     def __init__(self, fc: FlightController, links: Iterable[UdpLink], pacer: Pacer,
-                 *, on_step: Optional[Callable[[FlightController], None]] = None) -> None:
+                 *, on_step: Optional[Callable[[FlightController], None]] = None,
+                 companion: Optional[CompanionLockstep] = None) -> None:
         self.fc = fc
         self.links = {ln.name: ln for ln in links}
         missing = set(fc.links) - set(self.links)
@@ -132,12 +186,25 @@ class Runner:
             raise ValueError(f"flight controller links {sorted(missing)} have no socket")
         self.pacer = pacer
         self.on_step = on_step
+        self.companion = companion
         self._socks = list(self.links.values())
         self._tlogs = [ln.codec.tlog for ln in self._socks if ln.codec.tlog is not None]
+        self._deferred: list[tuple[Any, str]] = []   # read while the companion finished its tick
+
+    def _handle(self, m: Any, link: str) -> None:
+        try:
+            self.fc.handle(m, link)
+        except Exception:  # one bad message must never take the vehicle down
+            log.exception("error handling %s on %s", m.get_type(), link)
+            self.fc.counters["handler_errors"] = self.fc.counters.get("handler_errors", 0) + 1
 
     def _io(self, timeout_s: Optional[float], wake: Any = None) -> None:
-        """Serve the links that have data within timeout_s; `wake` (a socket): also return
-        when it becomes readable."""
+        """Handle what was deferred (`_collect`), then serve the links that have data within
+        timeout_s; `wake` (a socket): also return when it becomes readable."""
+        if self._deferred:
+            deferred, self._deferred = self._deferred, []
+            for m, name in deferred:
+                self._handle(m, name)
         try:
             watched = self._socks if wake is None else [*self._socks, wake]
             ready, _, _ = select.select(watched, [], [], timeout_s)
@@ -147,11 +214,21 @@ class Runner:
             if link is wake:
                 continue
             for m in link.receive():
-                try:
-                    self.fc.handle(m, link.name)
-                except Exception:  # one bad message must never take the vehicle down
-                    log.exception("error handling %s on %s", m.get_type(), link.name)
-                    self.fc.counters["handler_errors"] = self.fc.counters.get("handler_errors", 0) + 1
+                self._handle(m, link.name)
+
+    def _collect(self, timeout_s: float) -> None:
+        """Read the links that have data within timeout_s; the companion's tick answers are
+        handled now, everything else at the next `_io`, in arrival order."""
+        try:
+            ready, _, _ = select.select(self._socks, [], [], timeout_s)
+        except (InterruptedError, OSError):
+            ready = []
+        for link in ready:
+            for m in link.receive():
+                if link.name == self.companion.link and m.get_type() == "TIMESYNC" and m.tc1 != 0:
+                    self._handle(m, link.name)
+                else:
+                    self._deferred.append((m, link.name))
 
     def flush(self) -> None:
         """Send what the flight controller queued: per link one batch (as few datagrams as fit),
@@ -181,11 +258,16 @@ class Runner:
 
     def step_once(self) -> None:
         t = self.pacer.wait(self._io)
+        stepped = self.companion is not None and not self.pacer.held
         self._count_errors()
         self.fc.advance_to(t)
         if self.on_step is not None:
             self.on_step(self.fc)
+        if stepped:
+            self.companion.ask(self.fc, t)
         self.flush()
+        if stepped:
+            self.companion.await_answer(self.fc, self._collect)
         # Before the ack: once the master has every ack of tick k, each .tlog holds all its
         # airship sent up to tick k (a test or the report reads it at once, no flush period to
         # wait out); while held, every reply is on disk in the pass that sent it.
