@@ -910,10 +910,11 @@ class LockstepWatcher:
     tick, whether a master is running, whether given participants are on the bus. For the launcher of a
     host that runs airships but not the clock (bus.hosts): its status table and its end.
 
-    ``phase``: whose ticks to read for the sim time (the first phase of the master's).
+    ``phase``: whose ticks to read for the sim time (the first phase of the master's); None:
+    no ticks (one message less per tick), only the master's and the members' presence.
     """
 
-    def __init__(self, bus: SwarmBus, phase: str = ""):
+    def __init__(self, bus: SwarmBus, phase: str | None = ""):
         self.bus = bus
         self._cond = threading.Condition()
         self._t_s = 0.0
@@ -923,7 +924,7 @@ class LockstepWatcher:
         self._master_seen = False
         self._stopped = False
         s = bus.session
-        self._tick_sub = s.declare_subscriber(
+        self._tick_sub = None if phase is None else s.declare_subscriber(
             tick_key(bus.swarm_id, _check_phase(phase)),
             zenoh.handlers.Callback(self._on_tick, indirect=False),
         )
@@ -1013,7 +1014,7 @@ class LockstepWatcher:
                 self._cond.wait(min(left, 0.5))
 
     def close(self) -> None:
-        undeclare_all((self._tick_sub, self._master_sub, self._member_sub))
+        undeclare_all(e for e in (self._tick_sub, self._master_sub, self._member_sub) if e is not None)
 
 
 class FreeRunningClock:

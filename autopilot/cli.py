@@ -6,10 +6,12 @@ swarm over Zenoh (a router endpoint), and runs the attractor dynamics each clock
     airship-autopilot --id 2 --bus tcp/127.0.0.1:7447            # our SITL's companion port
     airship-autopilot --id 2 --vehicle udpin:0.0.0.0:14540 ...    # any other MAVLink vehicle
 
-Clock: --clock lockstep (the launcher's master drives sim time) or --clock realtime
-(free-running at --speedup).
+Clock: --clock vehicle (what the launcher starts: the module steps with its vehicle, a SITL run
+with --clock lockstep --companion-lockstep, whose tick requests on the companion link drive it;
+autopilot.vehicle_clock), --clock lockstep (the module is a participant of the launcher's lockstep
+master itself, in its "autopilot" phase) or --clock realtime (free-running at --speedup).
 
-Leader sync (--leader-sync): "tick" (default with the lockstep clock) acts on the leader's
+Leader sync (--leader-sync): "tick" (default with the vehicle and lockstep clocks) acts on the leader's
 position sample of the current tick, waiting for it at most --leader-wait-ms of wall time;
 "previous" (default with the realtime clock, whose ticks are not shared between modules) on the
 newest sample that came before the tick. The environment variable AIRSHIP_LEADER_SYNC (tick or
@@ -43,6 +45,7 @@ from autopilot.controller import ControllerParams, ParameterError
 from autopilot.module import FormationModule, ModuleConfig
 from autopilot.transport import FormationTransport
 from autopilot.vehicle import VehicleLink
+from autopilot.vehicle_clock import VehicleTickClock
 
 log = logging.getLogger("airship-autopilot")
 
@@ -63,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "the clock; 0 (default): a client of the router")
     p.add_argument("--peers-wait-s", type=float, default=30.0,
                    help="--peers: wall s to wait for the links at start-up")
-    p.add_argument("--clock", choices=["lockstep", "realtime"], default="realtime")
+    p.add_argument("--clock", choices=["vehicle", "lockstep", "realtime"], default="realtime")
     p.add_argument("--lockstep-phase", default="autopilot",
                    help="the master's phase this module steps in (default autopilot: after the SITLs)")
     p.add_argument("--speedup", type=float, default=1.0, help="realtime clock: sim / wall time")
@@ -71,8 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--leader-timeout", type=float, default=3.0, help="sim s without leader data before holding")
     p.add_argument("--params", default=None, help="YAML file of attractor-dynamics parameters")
     p.add_argument("--leader-sync", choices=["tick", "previous"], default=None,
-                   help="whose leader sample a tick acts on (default: tick with --clock lockstep, "
-                        "previous with --clock realtime)")
+                   help="whose leader sample a tick acts on (default: tick with --clock vehicle or "
+                        "lockstep, previous with --clock realtime)")
     p.add_argument("--leader-wait-ms", type=float, default=1000.0,
                    help="leader-sync tick: wall ms to wait at most for the leader's sample")
     p.add_argument("--seed", type=int, default=0)
@@ -89,6 +92,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"airship-autopilot: {a.params}: {exc}", file=sys.stderr)
         return 2
     url = a.vehicle or f"udpin:127.0.0.1:{companion_port(a.id, a.port_offset)}"
+    if a.clock == "vehicle" and not url.startswith(("udpin:", "udpout:", "udp:")):
+        print(f"airship-autopilot: --clock vehicle needs a UDP vehicle link, got --vehicle {url}", file=sys.stderr)
+        return 2
     stop = {"now": False}
 
     def _stop(*_: object) -> None:
@@ -96,7 +102,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    sync = a.leader_sync or os.environ.get("AIRSHIP_LEADER_SYNC") or ("tick" if a.clock == "lockstep" else "previous")
+    sync = a.leader_sync or os.environ.get("AIRSHIP_LEADER_SYNC") or ("tick" if a.clock in ("vehicle", "lockstep") else "previous")
     if sync not in ("tick", "previous"):
         print(f"airship-autopilot: AIRSHIP_LEADER_SYNC must be tick or previous, got {sync!r}", file=sys.stderr)
         return 2
@@ -122,8 +128,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         vehicle = VehicleLink(url, a.id)
         transport = FormationTransport(bus, a.id)
         module = FormationModule(cfg, vehicle, transport)
-        clock = (LockstepClock(bus, f"autopilot-{a.id}", phase=a.lockstep_phase) if a.clock == "lockstep"
-                 else FreeRunningClock(1.0 / a.rate, a.speedup))
+        if a.clock == "vehicle":
+            clock = VehicleTickClock(vehicle, bus)
+        elif a.clock == "lockstep":
+            clock = LockstepClock(bus, f"autopilot-{a.id}", phase=a.lockstep_phase)
+        else:
+            clock = FreeRunningClock(1.0 / a.rate, a.speedup)
         try:
             while not stop["now"]:
                 try:
@@ -136,7 +146,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                         continue
                     log.warning("clock: %s", exc)
                     break
-                if isinstance(clock, LockstepClock):
+                if not isinstance(clock, FreeRunningClock):
                     module.read_inputs(t)
                     clock.drained()
                 else:

@@ -19,7 +19,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 from airship_common.geodesy import NedFrame
-from airship_common.mavframes import decode_frames, read_datagrams, sender_of, split_frames
+from airship_common.mavframes import decode_frame, decode_frames, read_datagrams, sender_of, split_frames
 from airship_common.mavlink2 import mavlink2_connection
 from airship_common.mavlink_ids import FORMATION_MODULE_COMPONENT_ID, FC_COMPONENT_ID
 
@@ -169,6 +169,9 @@ class VehicleLink:
         self._asked_origin_at = -math.inf
         self._streams_pending = dict(COMPANION_STREAMS_US)
         self._streams_asked_at = -math.inf
+        self.tick_request_ns: Optional[int] = None
+        """ts1 (sim ns) of the newest TIMESYNC request from the vehicle not yet taken: the end of
+        its telemetry of a lockstep tick (autopilot.vehicle_clock)."""
 
     # -- receiving -------------------------------------------------------------------------
 
@@ -186,6 +189,11 @@ class VehicleLink:
                 name = _POSITION_IDS.get(msgid)
                 if name is not None and sender_of(frame)[0] == self.sysid:
                     self.latest_frames[name] = frame
+                elif msgid == mav.MAVLINK_MSG_ID_TIMESYNC and sender_of(frame)[0] == self.sysid:
+                    # Decoded here (CRC, signature): it ends the tick. Once per tick.
+                    msg = decode_frame(self.conn.mav, frame)
+                    if msg is not None and msg.tc1 == 0:
+                        self.tick_request_ns = int(msg.ts1)
 
     def poll(self) -> int:
         """Read every queued message without blocking; returns how many were handled."""
@@ -340,6 +348,11 @@ class VehicleLink:
         self.conn.mav.set_position_target_local_ned_send(
             int(t_s * 1000) & 0xFFFFFFFF, self.sysid, FC_COMPONENT_ID, mav.MAV_FRAME_LOCAL_NED, MASK_POS_YAW,
             p_ned_m[0], p_ned_m[1], p_ned_m[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, psi_rad, 0.0)
+
+    def answer_tick(self, ts1_ns: int, t_s: float) -> None:
+        """Answer the vehicle's TIMESYNC request ts1_ns (TIMESYNC tc1 = t_s in ns, never 0):
+        everything of this tick is sent."""
+        self.conn.mav.timesync_send(max(1, round(t_s * 1e9)), ts1_ns)
 
     def statustext(self, severity: int, text: str) -> None:
         self.conn.mav.statustext_send(severity, text.encode()[:50])
