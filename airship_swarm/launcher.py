@@ -43,9 +43,12 @@ log = logging.getLogger(__name__)
 
 _PR_SET_PDEATHSIG = 1
 LOCKSTEP_PHASES = ("sitl", "autopilot")
-"""Each tick k: every SITL steps its physics to t_k and sends its telemetry, then every formation
-module reads that telemetry (the state at t_k) and sends its setpoint, which the SITL applies
-from t_k on (docs/transport.md, "Phases"). One tick message and one ack per process and tick."""
+"""Each tick k: every SITL steps its physics to t_k, sends its telemetry and acks; its formation
+module reads that telemetry (the state at t_k) when the SITL's tick request ends it, and sends its
+setpoint, which the SITL applies from t_k on: the SITL steps tick k+1 only once its module
+answered (docs/transport.md, "Phases"). One tick message and one ack per SITL and tick; the
+modules step with their vehicles, so the master's "autopilot" phase stays empty unless a module
+started with ``--clock lockstep`` joins it."""
 
 
 def _die_with_parent() -> None:
@@ -62,8 +65,9 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
 
 
 def participant_names(airships) -> set[str]:
-    """The lockstep participants of these airships: ``sitl-<id>`` and ``autopilot-<id>``."""
-    return {n for a in airships for n in (f"sitl-{a.id}", f"autopilot-{a.id}")}
+    """The lockstep participants of these airships: ``sitl-<id>``. Each formation module steps
+    with its own vehicle (``--clock vehicle``), not with the master."""
+    return {f"sitl-{a.id}" for a in airships}
 
 
 def wind_config_of(scenario: Scenario) -> dict:
@@ -246,7 +250,7 @@ class Swarm:
                 "--origin", f"{origin.lat_deg:.9f},{origin.lon_deg:.9f},{origin.alt_m:.3f}",
                 "--start-height", f"{a.start.h_up_m}", "--personality", o.personality,
                 "--port-offset", str(o.port_offset), "--dt", str(sc.simulation.physics_dt_s),
-                "--clock", "lockstep", "--bus", self.endpoint, "--swarm", o.swarm_id,
+                "--clock", "lockstep", "--companion-lockstep", "--bus", self.endpoint, "--swarm", o.swarm_id,
                 "--env", str(env_path), "--state-dir", str(o.run_dir / "state" / f"airship-{a.id}")]
         if o.tlog_dir is not None:
             argv += ["--tlog", str(o.tlog_dir), "--tlog-links", "gcs"]
@@ -264,7 +268,7 @@ class Swarm:
         o = self.opts
         seed = self.scenario.seed if o.seed is None else o.seed
         argv = [sys.executable, "-m", "autopilot.cli", "--id", str(a.id), "--port-offset", str(o.port_offset),
-                "--bus", self.endpoint, "--swarm", o.swarm_id, "--clock", "lockstep", "--seed", str(seed)]
+                "--bus", self.endpoint, "--swarm", o.swarm_id, "--clock", "vehicle", "--seed", str(seed)]
         if self.part.whole and self.scenario.formation_links_direct and len(self.scenario.airships) > 1:
             argv += ["--peers", str(len(self.scenario.airships) - 1)]
         return argv

@@ -92,16 +92,16 @@ def test_direct_formation_links_across_hosts_are_refused_naming_the_key(tmp_path
 
 @pytest.mark.slow
 def test_a_started_swarm_runs_on_the_router_the_bus_section_describes(tmp_path) -> None:
-    """The launcher's start(): every process joins the clock through the listen endpoint, and
-    the router links to the other host's router."""
+    """The launcher's start(): every process reaches the router through the listen endpoint
+    (every SITL joins the clock there; the modules step with their vehicles), and the router
+    links to the other host's router."""
     here, other = free_tcp_port(), free_tcp_port()
     sc = load_scenario(_scenario(tmp_path, {"router_listen": [f"tcp/0.0.0.0:{here}"],
                                             "router_connect": [f"tcp/127.0.0.1:{other}"]}, PAIR))
     with open_router(router_config(f"tcp/127.0.0.1:{other}"), store=False) as remote:
         with Swarm(sc, SwarmOptions(run_dir=tmp_path / "run", port_offset=4300)) as sw:
             sw.start(hold_at_s=0.0)
-            assert sw.master is not None and sw.master.participants == {
-                "sitl-1", "sitl-2", "autopilot-1", "autopilot-2"}
+            assert sw.master is not None and sw.master.participants == {"sitl-1", "sitl-2"}
             assert all(f"tcp/127.0.0.1:{here}" in c.argv for c in sw.children)
             assert not any("--peers" in c.argv for c in sw.children)   # clients across hosts
             zid = str(sw.bus.session.zid())
