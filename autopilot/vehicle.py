@@ -141,6 +141,21 @@ class SensedObstacle:
     half_width_rad: float
 
 
+MAX_DATAGRAM_BYTES = 1400   # as the SITL sends (airship_sitl.links.udp): below the Ethernet MTU
+
+
+class _HeldSends:
+    """pymavlink's writer while a lockstep tick's sends are held: frames collect here and go
+    out together (`VehicleLink.send_held`)."""
+
+    def __init__(self, conn) -> None:
+        self.conn = conn
+        self.frames: list[bytes] = []
+
+    def write(self, buf) -> None:
+        self.frames.append(bytes(buf))
+
+
 class VehicleLink:
     """Companion-link MAVLink connection of the formation module to vehicle `sysid`."""
 
@@ -349,6 +364,30 @@ class VehicleLink:
             int(t_s * 1000) & 0xFFFFFFFF, self.sysid, FC_COMPONENT_ID, mav.MAV_FRAME_LOCAL_NED, MASK_POS_YAW,
             p_ned_m[0], p_ned_m[1], p_ned_m[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, psi_rad, 0.0)
 
+    def hold_sends(self) -> None:
+        """Collect what is sent from now on until `send_held` (a datagram link's tick: one
+        datagram instead of one per message, fewer system calls on both ends)."""
+        if self._datagrams and not isinstance(self.conn.mav.file, _HeldSends):
+            self.conn.mav.file = _HeldSends(self.conn)
+
+    def send_held(self) -> None:
+        """Send what `hold_sends` collected, in order, in as few datagrams as fit
+        MAX_DATAGRAM_BYTES, and send directly again."""
+        held = self.conn.mav.file
+        if not isinstance(held, _HeldSends):
+            return
+        self.conn.mav.file = self.conn
+        cur: list[bytes] = []
+        size = 0
+        for f in held.frames:
+            if cur and size + len(f) > MAX_DATAGRAM_BYTES:
+                self.conn.write(b"".join(cur))
+                cur, size = [], 0
+            cur.append(f)
+            size += len(f)
+        if cur:
+            self.conn.write(b"".join(cur))
+
     def answer_tick(self, ts1_ns: int, t_s: float) -> None:
         """Answer the vehicle's TIMESYNC request ts1_ns (TIMESYNC tc1 = t_s in ns, never 0):
         everything of this tick is sent."""
@@ -358,6 +397,7 @@ class VehicleLink:
         self.conn.mav.statustext_send(severity, text.encode()[:50])
 
     def close(self) -> None:
+        self.send_held()
         self.conn.close()
 
 

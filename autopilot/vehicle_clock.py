@@ -60,6 +60,7 @@ class VehicleTickClock:
             if v.tick_request_ns is not None:
                 self._asked_ns, v.tick_request_ns = v.tick_request_ns, None
                 self._t_s = self._asked_ns * 1e-9
+                v.hold_sends()   # the tick's sends and the answer go as one datagram (ack)
                 return self._t_s
             now = time.monotonic()
             self._check_run(now)
@@ -88,6 +89,7 @@ class VehicleTickClock:
         if self._asked_ns is not None:
             self.vehicle.answer_tick(self._asked_ns, self._t_s)
             self._asked_ns = None
+        self.vehicle.send_held()
 
     def close(self) -> None:
         """Stop watching the master (the vehicle stops waiting for an unanswered tick after its

@@ -1,6 +1,6 @@
 """The formation module's clock taken from its vehicle (autopilot.vehicle_clock) over loopback
-UDP: a tick is the vehicle's TIMESYNC request that ends its telemetry, the answer echoes it, a
-request with a bad checksum is no tick, and the run ends when the lockstep master's presence
+UDP: a tick is the vehicle's TIMESYNC request that ends its telemetry, the answer echoes it and
+goes in one datagram with the tick's other sends, a request with a bad checksum is no tick, and the run ends when the lockstep master's presence
 goes (real Zenoh router)."""
 
 from __future__ import annotations
@@ -34,14 +34,9 @@ class FakeVehicle:
     def send(self, *msgs) -> None:
         self.sock.sendto(b"".join(bytes(m.pack(self.mav)) for m in msgs), self.to)
 
-    def receive(self, kind: str):
-        parser = mav.MAVLink(None, 0, 0)
-        deadline = time.time() + 2.0
-        while time.time() < deadline:
-            for m in parser.parse_buffer(self.sock.recvfrom(4096)[0]) or []:
-                if m.get_type() == kind:
-                    return m
-        return None
+    def datagram(self) -> list:
+        """The messages of the next datagram from the module."""
+        return mav.MAVLink(None, 0, 0).parse_buffer(self.sock.recvfrom(65535)[0]) or []
 
 
 def _gpi(t_ms: int) -> mav.MAVLink_global_position_int_message:
@@ -68,9 +63,12 @@ def test_a_tick_is_the_vehicles_request_and_the_answer_echoes_it(link) -> None:
     assert b"".join(v.latest_frames.values())          # the tick's telemetry is read with it
     assert v.poll() == 2
     assert v.own.gpi.time_boot_ms == 1200
+    v.statustext(6, "work of the tick")
     clock.ack()
-    answer = car.receive("TIMESYNC")
-    assert answer is not None and answer.ts1 == 1_200_000_000 and answer.tc1 != 0
+    got = car.datagram()                                 # the tick's sends and the answer, together
+    assert [m.get_type() for m in got] == ["STATUSTEXT", "TIMESYNC"]
+    answer = got[1]
+    assert answer.ts1 == 1_200_000_000 and answer.tc1 != 0
     # A request with a broken checksum, or an answer (tc1 != 0), is no tick.
     bad = bytearray(mav.MAVLink_timesync_message(0, 1_300_000_000).pack(car.mav))
     bad[-1] ^= 0xFF
