@@ -74,8 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--companion-lockstep", action="store_true",
                    help="with --clock lockstep: the companion steps with this vehicle (airship-autopilot "
                         "--clock vehicle): each tick ends with a TIMESYNC request on the companion link and "
-                        "the next is stepped once the companion answered it (a companion silent for 2 s is "
-                        "not waited for)")
+                        "the tick is acked once the companion answered it (waited for once the companion was "
+                        "heard on the link; one silent for 2 s is not waited for until heard again)")
     p.add_argument("--lockstep-phase", default="sitl",
                    help="the master's phase this SITL steps in (default sitl: before the formation modules)")
     p.add_argument("--clock", choices=["realtime", "lockstep"], default="realtime",

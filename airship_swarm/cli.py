@@ -53,6 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     r.add_argument("--port-offset", type=int, default=0)
     r.add_argument("--quiet", action="store_true")
+    r.add_argument("--module-clock", choices=("auto", "vehicle", "master"), default="auto",
+                   help="what the formation modules step with: their vehicles, or the master's second "
+                        "phase (auto: the master at real time on one host, else the vehicles; the "
+                        "flight is the same)")
     r.add_argument("--host", default=None, metavar="NAME",
                    help="fly a bus.hosts scenario from its clock's host NAME; the other hosts run `launch --host`")
     r.add_argument("--start-timeout", type=float, default=120.0, metavar="S",
@@ -61,6 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
     la.add_argument("scenario")
     la.add_argument("--speedup", type=parse_speedup, default=1.0, help="K or 'max' (default 1: real time)")
     la.add_argument("--endpoints", default=None, help="write the endpoint map (JSON) here when ready")
+    la.add_argument("--module-clock", choices=("auto", "vehicle", "master"), default="auto",
+                    help="as for run")
     la.add_argument("--port-offset", type=int, default=0)
     la.add_argument("--run-dir", default=None, help="logs and state (default: a temporary directory)")
     la.add_argument("--host", default=None, metavar="NAME",
@@ -111,7 +117,8 @@ def cmd_run(a) -> int:
           f"speedup {'max' if a.speedup is None else a.speedup}, report in {out}/", flush=True)
     try:
         result, report = run_scenario(sc, out, a.speedup, seed=a.seed, port_offset=a.port_offset, quiet=a.quiet,
-                                      host=a.host, start_timeout_s=a.start_timeout if a.host else 60.0)
+                                      host=a.host, start_timeout_s=a.start_timeout if a.host else 60.0,
+                                      module_clock=None if a.module_clock == "auto" else a.module_clock)
     except RunError as exc:
         print(f"airship-swarm: {a.scenario}: {exc}", file=sys.stderr)
         return 2
@@ -157,7 +164,7 @@ def cmd_launch(a) -> int:
     if tlog_dir is not None:
         tlog_dir.mkdir(parents=True, exist_ok=True)
     opts = SwarmOptions(speedup=a.speedup, run_dir=run_dir, port_offset=a.port_offset, host=a.host,
-                        tlog_dir=tlog_dir)
+                        tlog_dir=tlog_dir, module_clock=None if a.module_clock == "auto" else a.module_clock)
     with Swarm(sc, opts) as swarm:
         try:
             swarm.start(timeout_s=a.start_timeout)

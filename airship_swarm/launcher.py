@@ -43,12 +43,13 @@ log = logging.getLogger(__name__)
 
 _PR_SET_PDEATHSIG = 1
 LOCKSTEP_PHASES = ("sitl", "autopilot")
-"""Each tick k: every SITL steps its physics to t_k, sends its telemetry and acks; its formation
-module reads that telemetry (the state at t_k) when the SITL's tick request ends it, and sends its
-setpoint, which the SITL applies from t_k on: the SITL steps tick k+1 only once its module
-answered (docs/transport.md, "Phases"). One tick message and one ack per SITL and tick; the
-modules step with their vehicles, so the master's "autopilot" phase stays empty unless a module
-started with ``--clock lockstep`` joins it."""
+"""Each tick k: every SITL steps its physics to t_k and sends its telemetry (the state at t_k);
+each formation module reads it and sends its setpoint, which the SITL applies from t_k on
+(docs/transport.md, "Phases"). Module clock "vehicle": the module's tick is its SITL's request at
+the end of that telemetry and the SITL acks tick k once its module answered, so the "autopilot"
+phase stays empty (one tick and one ack per SITL and tick); "master": the modules are the
+master's second phase (a tick and an ack more per module and tick, but the modules start only
+once every SITL has stepped)."""
 
 
 def _die_with_parent() -> None:
@@ -64,10 +65,14 @@ def free_tcp_port(host: str = "127.0.0.1") -> int:
         return int(s.getsockname()[1])
 
 
-def participant_names(airships) -> set[str]:
-    """The lockstep participants of these airships: ``sitl-<id>``. Each formation module steps
-    with its own vehicle (``--clock vehicle``), not with the master."""
-    return {f"sitl-{a.id}" for a in airships}
+MODULE_CLOCKS = ("vehicle", "master")
+
+
+def participant_names(airships, modules: bool = False) -> set[str]:
+    """The lockstep participants of these airships: ``sitl-<id>``, and ``autopilot-<id>`` when
+    the formation modules step with the master (module clock "master") instead of with their
+    vehicles."""
+    return {n for a in airships for n in ((f"sitl-{a.id}", f"autopilot-{a.id}") if modules else (f"sitl-{a.id}",))}
 
 
 def wind_config_of(scenario: Scenario) -> dict:
@@ -96,6 +101,7 @@ class SwarmOptions:
     tolerate_lost: bool = False            # go on when a process dies (failure tests)
     extra_router_connect: list[str] = field(default_factory=list)
     host: Optional[str] = None             # bus.hosts entry this launcher runs; None: the whole swarm
+    module_clock: Optional[str] = None     # "vehicle", "master"; None: Swarm.module_clock decides
 
 
 class Swarm:
@@ -125,6 +131,16 @@ class Swarm:
         self.part = scenario.host_part(opts.host)
         """What this launcher runs (all of the scenario, or its host's share: bus.hosts)."""
         self.airships = [scenario.airship(i) for i in self.part.airship_ids]
+        if opts.module_clock is not None and opts.module_clock not in MODULE_CLOCKS:
+            raise ValueError(f"module clock must be one of {', '.join(MODULE_CLOCKS)}, got {opts.module_clock!r}")
+        self.module_clock = opts.module_clock or (
+            "master" if self.part.whole and opts.speedup is not None and opts.speedup <= 1.0 else "vehicle")
+        """What the formation modules step with (docs/transport.md, "Phases"). By default their
+        vehicles, one master round trip per tick (the speed-up); at real time on one host the
+        master, whose second phase starts the modules only once every SITL has stepped, so a
+        follower's setpoint does not wait behind the other SITLs (the formation loop's latency).
+        Both fly the same flight. A swarm over hosts always steps them with their vehicles: the
+        hosts then need not agree on it."""
         """The airships whose processes this launcher starts."""
         self.router_listen: list[str] = (
             list(self.part.router_listen) if self.part.router_listen
@@ -188,7 +204,8 @@ class Swarm:
             self._stack.callback(server.close)
         if self.part.runs_clock:
             self.world = WorldRelay(self.quantum_s)
-            self.master = LockstepMaster(self.bus, participant_names(self.scenario.airships), self.quantum_s,
+            self.master = LockstepMaster(self.bus, participant_names(self.scenario.airships, self._modules_in_master),
+                                         self.quantum_s,
                                          o.speedup, ack_timeout_s=30.0, start_timeout_s=timeout_s,
                                          on_participant_lost=self._on_lost if o.tolerate_lost else None,
                                          phases=LOCKSTEP_PHASES, two_phase=False,
@@ -209,7 +226,8 @@ class Swarm:
             # (they register with that host's master whenever it runs).
             while True:
                 self.check_children()
-                missing = self.watcher.wait_for_members(participant_names(self.airships), 0.5)
+                missing = set(self.watcher.wait_for_members(participant_names(self.airships, self._modules_in_master), 0.5))
+                missing |= self._modules_not_present()
                 if not missing:
                     return
                 if time.monotonic() > deadline:
@@ -218,12 +236,31 @@ class Swarm:
             self.check_children()
             try:
                 self.master.wait_for_participants(timeout_s=0.5)
-                break
+                missing = self._modules_not_present()
+                if not missing:
+                    break
+                if time.monotonic() > deadline:
+                    raise LockstepError(f"not on the bus after {timeout_s:.0f} s: {', '.join(sorted(missing))}")
             except LockstepError:
                 if time.monotonic() > deadline:
                     raise
         self._clock_thread = threading.Thread(target=self._run_clock, name="lockstep-master", daemon=True)
         self._clock_thread.start()
+
+    @property
+    def _modules_in_master(self) -> bool:
+        return self.module_clock == "master"
+
+    def _modules_not_present(self) -> set[str]:
+        """Module clock "vehicle": this host's modules whose presence token is not up yet
+        (``autopilot-<id>``). A module declares it after its vehicle has heard from it, so
+        once all are present each steps with its vehicle from the first tick on (the master's
+        participants are the SITLs alone)."""
+        if self._modules_in_master:
+            return set()
+        assert self.bus is not None
+        present = self.bus.present(timeout_s=0.5)
+        return {f"autopilot-{a.id}" for a in self.airships if a.id not in present}
 
     def _router_config(self) -> zenoh.Config:
         """The router's zenoh.Config: the scenario's bus.config_file if any, with this swarm's
@@ -250,8 +287,10 @@ class Swarm:
                 "--origin", f"{origin.lat_deg:.9f},{origin.lon_deg:.9f},{origin.alt_m:.3f}",
                 "--start-height", f"{a.start.h_up_m}", "--personality", o.personality,
                 "--port-offset", str(o.port_offset), "--dt", str(sc.simulation.physics_dt_s),
-                "--clock", "lockstep", "--companion-lockstep", "--bus", self.endpoint, "--swarm", o.swarm_id,
+                "--clock", "lockstep", "--bus", self.endpoint, "--swarm", o.swarm_id,
                 "--env", str(env_path), "--state-dir", str(o.run_dir / "state" / f"airship-{a.id}")]
+        if not self._modules_in_master:
+            argv.append("--companion-lockstep")
         if o.tlog_dir is not None:
             argv += ["--tlog", str(o.tlog_dir), "--tlog-links", "gcs"]
         if self.part.mavlink_to is not None:
@@ -268,7 +307,11 @@ class Swarm:
         o = self.opts
         seed = self.scenario.seed if o.seed is None else o.seed
         argv = [sys.executable, "-m", "autopilot.cli", "--id", str(a.id), "--port-offset", str(o.port_offset),
-                "--bus", self.endpoint, "--swarm", o.swarm_id, "--clock", "vehicle", "--seed", str(seed)]
+                "--bus", self.endpoint, "--swarm", o.swarm_id, "--seed", str(seed)]
+        if self._modules_in_master:
+            argv += ["--clock", "lockstep"]
+        else:
+            argv += ["--clock", "vehicle", "--tick-s", repr(self.quantum_s)]
         if self.part.whole and self.scenario.formation_links_direct and len(self.scenario.airships) > 1:
             argv += ["--peers", str(len(self.scenario.airships) - 1)]
         return argv

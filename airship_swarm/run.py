@@ -175,9 +175,10 @@ def fly(swarm: Swarm, progress=None) -> RunResult:
 
 def run_scenario(scenario: Scenario, out_dir: Path, speedup: Optional[float], seed: Optional[int] = None,
                  port_offset: int = 0, quiet: bool = False, host: Optional[str] = None,
-                 start_timeout_s: float = 60.0) -> tuple[RunResult, object]:
+                 start_timeout_s: float = 60.0, module_clock: Optional[str] = None) -> tuple[RunResult, object]:
     """Launch, fly, stop, report. Returns (RunResult, Report). ``host``: the bus.hosts entry of
-    this machine, which must run the clock (the module docstring); RunError if it cannot."""
+    this machine, which must run the clock (the module docstring); RunError if it cannot.
+    ``module_clock``: SwarmOptions.module_clock (None: the launcher's choice)."""
     from airship_swarm.report import build_report
 
     part = scenario.host_part(host)
@@ -192,7 +193,7 @@ def run_scenario(scenario: Scenario, out_dir: Path, speedup: Optional[float], se
     for old in tlogs.glob("*.tlog"):
         old.unlink()
     opts = SwarmOptions(speedup=speedup, run_dir=out_dir, tlog_dir=tlogs, port_offset=port_offset, seed=seed,
-                        host=host)
+                        host=host, module_clock=module_clock)
     progress = None if quiet else _progress_printer()
     with Swarm(scenario, opts) as swarm:
         swarm.start(timeout_s=start_timeout_s, hold_at_s=0.0)

@@ -62,11 +62,13 @@ class Flight:
 
     def __init__(self, scenario: Scenario, run_dir: Path, *, speedup: Optional[float] = None,
                  port_offset: int = 0, tolerate_lost: bool = True,
-                 hold_at_s: Optional[float] = None, hosts: bool = False) -> None:
+                 hold_at_s: Optional[float] = None, hosts: bool = False,
+                 module_clock: Optional[str] = None) -> None:
         """hold_at_s: the clock runs from launch to this sim time and holds there (0: nothing
         ticks before the test's first step, for a reproducible flight); None: it runs freely, so
         tools outside the harness (airship-gcs, MAVProxy) find the modules ticking.
-        hosts: launch the scenario's bus.hosts one launcher each (else the whole swarm in one)."""
+        hosts: launch the scenario's bus.hosts one launcher each (else the whole swarm in one).
+        module_clock: what the formation modules step with (SwarmOptions.module_clock)."""
         self.scenario = scenario
         self.hold_at_s = hold_at_s
         self.run_dir = run_dir
@@ -76,7 +78,7 @@ class Flight:
         def opts(host: Optional[str]) -> SwarmOptions:
             return SwarmOptions(speedup=speedup, run_dir=run_dir if host is None else run_dir / f"host-{host}",
                                 tlog_dir=self.tlog_dir, port_offset=port_offset,
-                                tolerate_lost=tolerate_lost, host=host)
+                                tolerate_lost=tolerate_lost, host=host, module_clock=module_clock)
 
         names = scenario.host_names if hosts else ()
         if hosts and not names:

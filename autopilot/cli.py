@@ -67,6 +67,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--peers-wait-s", type=float, default=30.0,
                    help="--peers: wall s to wait for the links at start-up")
     p.add_argument("--clock", choices=["vehicle", "lockstep", "realtime"], default="realtime")
+    p.add_argument("--tick-s", type=float, default=None,
+                   help="--clock vehicle: the lockstep tick (s); sim times are then whole ticks, as the "
+                        "master computes them (the launcher passes the formation period)")
+    p.add_argument("--vehicle-wait-s", type=float, default=30.0,
+                   help="--clock vehicle: wall s to wait at start-up for the vehicle's first datagram")
     p.add_argument("--lockstep-phase", default="autopilot",
                    help="the master's phase this module steps in (default autopilot: after the SITLs)")
     p.add_argument("--speedup", type=float, default=1.0, help="realtime clock: sim / wall time")
@@ -92,6 +97,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"airship-autopilot: {a.params}: {exc}", file=sys.stderr)
         return 2
     url = a.vehicle or f"udpin:127.0.0.1:{companion_port(a.id, a.port_offset)}"
+    if a.tick_s is not None and not a.tick_s > 0.0:
+        print(f"airship-autopilot: --tick-s must be > 0, got {a.tick_s}", file=sys.stderr)
+        return 2
     if a.clock == "vehicle" and not url.startswith(("udpin:", "udpout:", "udp:")):
         print(f"airship-autopilot: --clock vehicle needs a UDP vehicle link, got --vehicle {url}", file=sys.stderr)
         return 2
@@ -126,13 +134,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                 return 1
         bus = SwarmBus(session, a.swarm)
         vehicle = VehicleLink(url, a.id)
+        if a.clock == "vehicle":
+            try:
+                # Before the presence token (FormationTransport): present means stepped with
+                # the vehicle from its next tick on.
+                clock = VehicleTickClock(vehicle, bus, tick_s=a.tick_s, hello_timeout_s=a.vehicle_wait_s)
+            except TimeoutError as exc:
+                vehicle.close()
+                print(f"airship-autopilot {a.id}: {exc} at {url}", file=sys.stderr)
+                return 1
         transport = FormationTransport(bus, a.id)
         module = FormationModule(cfg, vehicle, transport)
-        if a.clock == "vehicle":
-            clock = VehicleTickClock(vehicle, bus)
-        elif a.clock == "lockstep":
+        if a.clock == "lockstep":
             clock = LockstepClock(bus, f"autopilot-{a.id}", phase=a.lockstep_phase)
-        else:
+        elif a.clock == "realtime":
             clock = FreeRunningClock(1.0 / a.rate, a.speedup)
         try:
             while not stop["now"]:

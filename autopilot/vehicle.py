@@ -292,9 +292,7 @@ class VehicleLink:
         are protocol timers the vehicle judges in wall time, not control timers."""
         now = time.monotonic()
         if now - self._last_hb_sent >= 1.0:
-            self._last_hb_sent = now
-            self.conn.mav.heartbeat_send(mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0,
-                                         mav.MAV_STATE_ACTIVE)
+            self.send_heartbeat()
         if self.origin is None and now - self._asked_origin_at > 1.0:
             self._asked_origin_at = now
             self.conn.mav.command_long_send(self.sysid, FC_COMPONENT_ID, mav.MAV_CMD_REQUEST_MESSAGE, 0,
@@ -363,6 +361,17 @@ class VehicleLink:
         self.conn.mav.set_position_target_local_ned_send(
             int(t_s * 1000) & 0xFFFFFFFF, self.sysid, FC_COMPONENT_ID, mav.MAV_FRAME_LOCAL_NED, MASK_POS_YAW,
             p_ned_m[0], p_ned_m[1], p_ned_m[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, psi_rad, 0.0)
+
+    def send_heartbeat(self) -> None:
+        """HEARTBEAT as an onboard controller (the 1 Hz one of `service`, or a hello)."""
+        self._last_hb_sent = time.monotonic()
+        self.conn.mav.heartbeat_send(mav.MAV_TYPE_ONBOARD_CONTROLLER, mav.MAV_AUTOPILOT_INVALID, 0, 0,
+                                     mav.MAV_STATE_ACTIVE)
+
+    def heard(self) -> bool:
+        """The link can reach the vehicle: a ``udpin`` end once a datagram came from it (pymavlink
+        sends only to the clients it has heard), any other link at once."""
+        return not (self._datagrams and self.conn.udp_server) or bool(self.conn.clients)
 
     def hold_sends(self) -> None:
         """Collect what is sent from now on until `send_held` (a datagram link's tick: one

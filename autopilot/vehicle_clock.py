@@ -35,16 +35,39 @@ class VehicleTickClock:
     """A lockstep tick source (airship_common.lockstep.TickSource) driven by the vehicle's
     TIMESYNC requests; needs a UDP vehicle link. With ``bus``, the run ends as a participant's
     does: ``wait_tick`` raises ClockStopped once the swarm's lockstep master, seen before, has
-    been gone for LEAVE_GRACE_S (it stopped the run or vanished)."""
+    been gone for LEAVE_GRACE_S (it stopped the run or vanished). ``tick_s``: the master's
+    quantum; a tick's sim time is then k * tick_s, the float the master and the SITL have (the
+    request's ns alone give t_k to the nearest ns, which a controller's dt would feel in the
+    last bits), so the flight is the one the modules fly as the master's participants."""
 
-    def __init__(self, vehicle: VehicleLink, bus: Optional[SwarmBus] = None) -> None:
+    def __init__(self, vehicle: VehicleLink, bus: Optional[SwarmBus] = None,
+                 tick_s: Optional[float] = None, hello_timeout_s: Optional[float] = None) -> None:
         if not isinstance(vehicle.conn, mavutil.mavudp):
             raise ValueError("--clock vehicle needs a UDP vehicle link (udpin:/udpout:)")
         self.vehicle = vehicle
+        if hello_timeout_s is not None:
+            self.hello(hello_timeout_s)
         self._t_s = 0.0
         self._asked_ns: Optional[int] = None
         self._watcher = None if bus is None else LockstepWatcher(bus, phase=None)
         self._ended_at: Optional[float] = None
+        self.tick_s = tick_s
+
+    def hello(self, timeout_s: float) -> None:
+        """Wait (at most timeout_s of wall time) until the vehicle has been heard (its 1 Hz
+        heartbeat reaches a fresh link), then send it a HEARTBEAT: a vehicle with
+        --companion-lockstep waits for this companion's answer from its next tick on. Call
+        before the module says it is present, so a swarm that starts ticking once every module
+        is present steps each with its vehicle from the first tick. Raises TimeoutError."""
+        v = self.vehicle
+        deadline = time.monotonic() + timeout_s
+        while not v.heard():
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                raise TimeoutError(f"nothing from vehicle {v.sysid} within {timeout_s:.0f} s")
+            select.select([v.conn.port], [], [], left)
+            v.receive()
+        v.send_heartbeat()
 
     def now(self) -> float:
         """Sim time (s) of the latest tick (0 before the first)."""
@@ -59,7 +82,10 @@ class VehicleTickClock:
             v.receive()
             if v.tick_request_ns is not None:
                 self._asked_ns, v.tick_request_ns = v.tick_request_ns, None
-                self._t_s = self._asked_ns * 1e-9
+                if self.tick_s is None:
+                    self._t_s = self._asked_ns * 1e-9
+                else:
+                    self._t_s = round(self._asked_ns * 1e-9 / self.tick_s) * self.tick_s
                 v.hold_sends()   # the tick's sends and the answer go as one datagram (ack)
                 return self._t_s
             now = time.monotonic()

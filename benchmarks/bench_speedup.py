@@ -141,7 +141,7 @@ class _Swarms:
 
 
 def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | None,
-        two_hosts: bool = False) -> dict:
+        two_hosts: bool = False, module_clock: str | None = None) -> dict:
     from airship_swarm.launcher import Swarm, SwarmOptions
     from airship_swarm.report import build_report
     from airship_swarm.run import fly
@@ -166,7 +166,7 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
     wall0 = time.monotonic()
     def opts(host: str | None) -> SwarmOptions:
         return SwarmOptions(speedup=None, run_dir=out_dir if host is None else out_dir / host, tlog_dir=tlogs,
-                            port_offset=port_offset, host=host)
+                            port_offset=port_offset, host=host, module_clock=module_clock)
 
     field = Swarm(sc, opts("field")) if two_hosts else None
     try:
@@ -195,6 +195,7 @@ def run(scenario_path: Path, out_dir: Path, port_offset: int, profile: Path | No
         "scenario": str(scenario_path),
         "airships": len(sc.airships),
         "two_hosts": two_hosts,
+        "module_clock": swarm.module_clock,
         "profiled": profile is not None,
         "passed": bool(report.passed),
         "mission_completed": result.completed,
@@ -239,13 +240,16 @@ def main() -> None:
     )
     ap.add_argument("--no-plain", action="store_true", help="only the profiled run")
     ap.add_argument("--two-hosts", action="store_true", help="fly the scenario split over two launchers (bus.hosts)")
+    ap.add_argument("--module-clock", choices=("vehicle", "master"), default=None,
+                    help="what the formation modules step with (default: the launcher's choice, vehicle at max)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     runs = []
     if not args.no_plain:
-        runs.append(run(args.scenario, args.out / "plain", args.port_offset, None, args.two_hosts))
+        runs.append(run(args.scenario, args.out / "plain", args.port_offset, None, args.two_hosts, args.module_clock))
     if args.profile is not None:
-        runs.append(run(args.scenario, args.out / "profiled", args.port_offset, args.profile, args.two_hosts))
+        runs.append(run(args.scenario, args.out / "profiled", args.port_offset, args.profile, args.two_hosts,
+                        args.module_clock))
     print(
         json.dumps(
             {

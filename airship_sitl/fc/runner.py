@@ -133,9 +133,11 @@ class CompanionLockstep:
     when the master has every ack of tick k, every companion's work of tick k is sent, as when
     the companions were participants of the master themselves, with two Zenoh messages fewer
     per companion and tick. What arrives meanwhile is read but handled at the next pass
-    (``Runner``), when it was handled before: the flight does not change. A companion that has
-    not answered yet is not waited for; one that leaves a request unanswered for ``timeout_s``
-    of wall time (killed, hung) is not waited for again until it answers again.
+    (``Runner``), when it was handled before: the flight does not change. The companion is
+    waited for once anything came from it on the link (airship-autopilot says hello with a
+    HEARTBEAT before it declares itself present), not before; one that leaves a request
+    unanswered for ``timeout_s`` of wall time (killed, hung) is not waited for again until
+    something comes from it again.
     """
 
     def __init__(self, link: str = "companion", timeout_s: float = 2.0) -> None:
@@ -143,7 +145,7 @@ class CompanionLockstep:
         self.timeout_s = timeout_s
         self.asked_ns: Optional[int] = None
         self.in_step = False
-        """The companion answered an earlier request: it is waited for."""
+        """Something came from the companion since the last give-up: it is waited for."""
         self.timeouts = 0
 
     def ask(self, fc: FlightController, t_s: float) -> None:
@@ -154,18 +156,13 @@ class CompanionLockstep:
     def await_answer(self, fc: FlightController, collect: Callable[[float], None]) -> None:
         """Read the links (``collect(timeout_s)``) until the companion answered the last
         request, if it is in step."""
-        if self.asked_ns is None:
+        if self.asked_ns is None or not self.in_step:
             return
-        if not self.in_step:
-            if fc.companion_answer_ns is None:
-                return
-            self.in_step = True
         deadline = time.monotonic() + self.timeout_s
         while fc.companion_answer_ns != self.asked_ns:
             left = deadline - time.monotonic()
             if left <= 0.0:
                 self.in_step = False
-                fc.companion_answer_ns = None
                 self.timeouts += 1
                 log.warning("companion left the tick at t=%.2f s unanswered for %.1f s (wall): "
                             "not waited for until it answers again", self.asked_ns * 1e-9, self.timeout_s)
@@ -192,6 +189,8 @@ class Runner:
         self._deferred: list[tuple[Any, str]] = []   # read while the companion finished its tick
 
     def _handle(self, m: Any, link: str) -> None:
+        if self.companion is not None and link == self.companion.link:
+            self.companion.in_step = True
         try:
             self.fc.handle(m, link)
         except Exception:  # one bad message must never take the vehicle down
@@ -228,7 +227,7 @@ class Runner:
                 if link.name == self.companion.link and m.get_type() == "TIMESYNC" and m.tc1 != 0:
                     self._handle(m, link.name)
                 else:
-                    self._deferred.append((m, link.name))
+                    self._deferred.append((m, link.name))   # (a companion's: it is in step already)
 
     def flush(self) -> None:
         """Send what the flight controller queued: per link one batch (as few datagrams as fit),

@@ -1,5 +1,5 @@
 """The formation module's clock taken from its vehicle (autopilot.vehicle_clock) over loopback
-UDP: a tick is the vehicle's TIMESYNC request that ends its telemetry, the answer echoes it and
+UDP: the module says hello once it has heard its vehicle, a tick is the vehicle's TIMESYNC request that ends its telemetry, the answer echoes it and
 goes in one datagram with the tick's other sends, a request with a bad checksum is no tick, and the run ends when the lockstep master's presence
 goes (real Zenoh router)."""
 
@@ -49,6 +49,18 @@ def link():
     v = VehicleLink(f"udpin:127.0.0.1:{port}", 5)
     yield v, port
     v.close()
+
+
+def test_the_module_says_hello_once_it_has_heard_its_vehicle(link) -> None:
+    v, port = link
+    with pytest.raises(TimeoutError, match="nothing from vehicle 5"):
+        VehicleTickClock(v, hello_timeout_s=0.3)          # udpin: nowhere to send yet
+    car = FakeVehicle(port)
+    car.send(mav.MAVLink_heartbeat_message(mav.MAV_TYPE_AIRSHIP, mav.MAV_AUTOPILOT_PX4, 0, 0, 3, 3))
+    VehicleTickClock(v, hello_timeout_s=2.0)
+    hello = car.datagram()
+    assert [m.get_type() for m in hello] == ["HEARTBEAT"] and hello[0].type == mav.MAV_TYPE_ONBOARD_CONTROLLER
+    car.sock.close()
 
 
 def test_a_tick_is_the_vehicles_request_and_the_answer_echoes_it(link) -> None:

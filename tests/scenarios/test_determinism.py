@@ -28,8 +28,8 @@ FLY_TO_S = 35.0          # sim s: 30 s of flight, the follower closing up on its
 pytestmark = pytest.mark.slow
 
 
-def _fly(flight, port_offset: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-    f = flight(PAIR, port_offset=port_offset, hold_at_s=0.0)
+def _fly(flight, port_offset: int, module_clock=None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    f = flight(PAIR, port_offset=port_offset, hold_at_s=0.0, module_clock=module_clock)
     try:
         f.upload_formations()
         f.run_until(START_AT_S)
@@ -42,9 +42,7 @@ def _fly(flight, port_offset: int) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         f.close()
 
 
-def test_two_runs_with_the_same_seed_fly_the_same_tracks(flight) -> None:
-    a = _fly(flight, 0)
-    b = _fly(flight, 0)
+def _assert_same_tracks(a, b) -> None:
     for i in (1, 2):
         (ta, pa), (tb, pb) = a[i], b[i]
         common, ia, ib = np.intersect1d(ta, tb, return_indices=True)
@@ -58,3 +56,14 @@ def test_two_runs_with_the_same_seed_fly_the_same_tracks(flight) -> None:
         assert first.size == 0, (
             f"airship {i}: runs part at t = {common[first[0]]:.1f} s, "
             f"by up to {diff.max():.3f} m at t = {common[np.argmax(diff)]:.1f} s")
+
+
+def test_two_runs_with_the_same_seed_fly_the_same_tracks(flight) -> None:
+    _assert_same_tracks(_fly(flight, 0), _fly(flight, 0))
+
+
+def test_the_flight_is_the_same_whichever_clock_the_modules_step_with(flight) -> None:
+    """Modules stepped by their vehicles (the default faster than real time) and modules in the
+    master's second phase (the default at real time) fly the same flight: the barrier is the
+    same, and the vehicle-clocked module's tick times are the master's floats (--tick-s)."""
+    _assert_same_tracks(_fly(flight, 0, "vehicle"), _fly(flight, 0, "master"))
