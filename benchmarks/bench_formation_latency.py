@@ -198,6 +198,7 @@ def latencies(
     out: list[float] = []
     unmatched = 0
     per_pair = {f"{lead}->{fol}": 0 for lead, fol in pairs}
+    per_pair_ms: dict[str, list[float]] = {k: [] for k in per_pair}
     for t_l, sysid, tb in leader_ev:
         for fol in followers.get(sysid, []):
             t_f = first_at.get((fol, tb // quantum_ms + lag_ticks))
@@ -206,11 +207,12 @@ def latencies(
                 continue
             out.append((t_f - t_l) / 1e6)
             per_pair[f"{sysid}->{fol}"] += 1
+            per_pair_ms[f"{sysid}->{fol}"].append((t_f - t_l) / 1e6)
             t_own = own_first.get((fol, tb // quantum_ms + lag_ticks))
             if t_own is not None:
                 own_after_leader.append((t_own - t_l) / 1e6)
                 setpoint_after_own.append((t_f - t_own) / 1e6)
-    return out, {"unmatched": unmatched, "samples_per_pair": per_pair,
+    return out, {"unmatched": unmatched, "samples_per_pair": per_pair, "per_pair_ms": per_pair_ms,
                  "own_after_leader": own_after_leader, "setpoint_after_own": setpoint_after_own}
 
 
@@ -321,6 +323,7 @@ def measure(
             for key in ("own_after_leader", "setpoint_after_own")
         },
         "samples_per_pair": info["samples_per_pair"],
+        "p99_ms_per_pair": {k: round(pct(v, 99), 3) for k, v in info["per_pair_ms"].items()},
         "lockstep_whole_run": lockstep_stats(swarm.master),
         "load_avg_end": [round(x, 2) for x in os.getloadavg()],
     }
