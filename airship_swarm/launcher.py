@@ -131,8 +131,12 @@ class Swarm:
         self.part = scenario.host_part(opts.host)
         """What this launcher runs (all of the scenario, or its host's share: bus.hosts)."""
         self.airships = [scenario.airship(i) for i in self.part.airship_ids]
+        """The airships whose processes this launcher starts."""
         if opts.module_clock is not None and opts.module_clock not in MODULE_CLOCKS:
             raise ValueError(f"module clock must be one of {', '.join(MODULE_CLOCKS)}, got {opts.module_clock!r}")
+        if opts.module_clock == "master" and not self.part.whole:
+            raise ValueError(f"host {opts.host}: module clock 'master' needs the whole swarm on one launcher; "
+                             "across hosts the modules step with their vehicles")
         self.module_clock = opts.module_clock or (
             "master" if self.part.whole and opts.speedup is not None and opts.speedup <= 1.0 else "vehicle")
         """What the formation modules step with (docs/transport.md, "Phases"). By default their
@@ -141,7 +145,6 @@ class Swarm:
         follower's setpoint does not wait behind the other SITLs (the formation loop's latency).
         Both fly the same flight. A swarm over hosts always steps them with their vehicles: the
         hosts then need not agree on it."""
-        """The airships whose processes this launcher starts."""
         self.router_listen: list[str] = (
             list(self.part.router_listen) if self.part.router_listen
             else [opts.router_endpoint or f"tcp/127.0.0.1:{free_tcp_port()}"])
@@ -252,15 +255,17 @@ class Swarm:
         return self.module_clock == "master"
 
     def _modules_not_present(self) -> set[str]:
-        """Module clock "vehicle": this host's modules whose presence token is not up yet
-        (``autopilot-<id>``). A module declares it after its vehicle has heard from it, so
-        once all are present each steps with its vehicle from the first tick on (the master's
-        participants are the SITLs alone)."""
+        """Module clock "vehicle": the modules whose presence token is not up yet
+        (``autopilot-<id>``), of the whole scenario on the clock's host (whose master would
+        otherwise tick before another host's modules are up), else of this host. A module
+        declares it after its vehicle has heard from it, so once all are present each steps
+        with its vehicle from the first tick on (the master's participants are the SITLs)."""
         if self._modules_in_master:
             return set()
         assert self.bus is not None
         present = self.bus.present(timeout_s=0.5)
-        return {f"autopilot-{a.id}" for a in self.airships if a.id not in present}
+        airships = self.scenario.airships if self.part.runs_clock else self.airships
+        return {f"autopilot-{a.id}" for a in airships if a.id not in present}
 
     def _router_config(self) -> zenoh.Config:
         """The router's zenoh.Config: the scenario's bus.config_file if any, with this swarm's

@@ -4,10 +4,10 @@ Against a SITL run with ``--clock lockstep --companion-lockstep`` (what the laun
 tick's telemetry on the companion link ends with a TIMESYNC request whose ts1 is the tick's sim
 time in ns (airship_sitl.fc.runner.CompanionLockstep). ``wait_tick`` returns at that request,
 with the tick's telemetry already read; ``ack`` answers it once the tick's setpoint is sent, and
-the vehicle steps its next tick only after the answer. The module is then stepped by the
-swarm's one lockstep clock through its vehicle, a MAVLink hop instead of its own Zenoh tick and
-ack (two messages fewer per module and tick, and no wait for the slowest module before the
-vehicles step on: docs/transport.md, "Formation loop").
+the vehicle acknowledges the tick to the lockstep master only after the answer. The module is
+then stepped by the swarm's one lockstep clock through its vehicle, a MAVLink request and answer
+instead of its own Zenoh tick and ack (two Zenoh messages fewer per module and tick, and one
+master round trip per tick instead of two: docs/transport.md, "Phases").
 """
 
 from __future__ import annotations
@@ -67,6 +67,7 @@ class VehicleTickClock:
                 raise TimeoutError(f"nothing from vehicle {v.sysid} within {timeout_s:.0f} s")
             select.select([v.conn.port], [], [], left)
             v.receive()
+        v.tick_request_ns = None   # one queued before (a restart mid-run) is a tick gone by
         v.send_heartbeat()
 
     def now(self) -> float:

@@ -133,11 +133,11 @@ class CompanionLockstep:
     when the master has every ack of tick k, every companion's work of tick k is sent, as when
     the companions were participants of the master themselves, with two Zenoh messages fewer
     per companion and tick. What arrives meanwhile is read but handled at the next pass
-    (``Runner``), when it was handled before: the flight does not change. The companion is
-    waited for once anything came from it on the link (airship-autopilot says hello with a
-    HEARTBEAT before it declares itself present), not before; one that leaves a request
-    unanswered for ``timeout_s`` of wall time (killed, hung) is not waited for again until
-    something comes from it again.
+    (``Runner``), when the modules' phase of the master handled it: the flight does not change.
+    The companion is waited for once anything came from it on the link (airship-autopilot
+    says hello with a HEARTBEAT before it declares itself present), not before; one that
+    leaves a request unanswered for ``timeout_s`` of wall time (killed, hung) is not waited
+    for again until it answers a request again (`heard`).
     """
 
     def __init__(self, link: str = "companion", timeout_s: float = 2.0) -> None:
@@ -147,6 +147,13 @@ class CompanionLockstep:
         self.in_step = False
         """Something came from the companion since the last give-up: it is waited for."""
         self.timeouts = 0
+
+    def heard(self, m: Any) -> None:
+        """A message from the companion: it is in step from now on; after a give-up only its
+        answer to a request puts it back (a companion that talks but never answers, e.g. one
+        on its own clock, costs one give-up, not one per message)."""
+        if self.timeouts == 0 or (m.get_type() == "TIMESYNC" and m.tc1 != 0):
+            self.in_step = True
 
     def ask(self, fc: FlightController, t_s: float) -> None:
         """Queue the request of the tick at sim time t_s (s), after its telemetry."""
@@ -190,7 +197,7 @@ class Runner:
 
     def _handle(self, m: Any, link: str) -> None:
         if self.companion is not None and link == self.companion.link:
-            self.companion.in_step = True
+            self.companion.heard(m)
         try:
             self.fc.handle(m, link)
         except Exception:  # one bad message must never take the vehicle down

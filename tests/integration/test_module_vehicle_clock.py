@@ -90,6 +90,11 @@ def test_a_tick_is_the_vehicles_request_and_the_answer_echoes_it(link) -> None:
         clock.wait_tick(timeout_s=0.3)
     car.send(mav.MAVLink_timesync_message(0, 1_300_000_000))
     assert clock.wait_tick(timeout_s=2.0) == pytest.approx(1.3)
+    # With the master's quantum the tick's time is the master's float (k * quantum), not the
+    # nearest one to the request's ns.
+    clock.tick_s = 0.1
+    car.send(mav.MAVLink_timesync_message(0, 300_000_000))
+    assert clock.wait_tick(timeout_s=2.0) == 3 * 0.1 != 0.3
     car.sock.close()
 
 

@@ -36,6 +36,9 @@ def _fly(flight, port_offset: int, module_clock=None) -> dict[int, tuple[np.ndar
         f.upload_mission()
         f.start()
         f.run_until(FLY_TO_S)
+        assert module_clock is None or f.swarm.module_clock == module_clock
+        if module_clock == "master":
+            assert {"autopilot-1", "autopilot-2"} <= f.swarm.master.participants
         logs = f.logs()
         return {i: (lg.track.t_s.copy(), lg.track.p_ned_m.copy()) for i, lg in logs.items()}
     finally:

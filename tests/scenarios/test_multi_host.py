@@ -165,3 +165,18 @@ def test_run_from_a_host_without_the_clock_is_refused_naming_the_clock_host(tmp_
                              "--host", "base", "--seed", "9", "--out", str(tmp_path / "out")],
                             capture_output=True, text=True, timeout=60, cwd=REPO_ROOT)
     assert seeded.returncode == 2 and "take the scenario's seed (3)" in seeded.stderr, seeded.stderr
+
+
+def test_across_hosts_the_modules_step_with_their_vehicles(tmp_path) -> None:
+    """Each host's launcher decides its modules' clock alone, so across hosts it is always the
+    vehicle: the clock's host then waits for every module of the scenario to be present, and
+    'master' (which needs them all in one launcher's master) is refused naming the host."""
+    from airship_swarm.launcher import Swarm, SwarmOptions
+    from airship_swarm.scenario import load_scenario
+
+    sc = load_scenario(split_pair(tmp_path))
+    for host in ("base", "field"):
+        sw = Swarm(sc, SwarmOptions(run_dir=tmp_path / host, speedup=1.0, host=host))
+        assert sw.module_clock == "vehicle"
+    with pytest.raises(ValueError, match="host field: module clock 'master' needs the whole swarm"):
+        Swarm(sc, SwarmOptions(run_dir=tmp_path / "x", host="field", module_clock="master"))
