@@ -122,6 +122,7 @@ class Swarm:
         self._clock_cv = threading.Condition()
         self._pause_at = float("inf")
         self._clock_held = False   # the clock thread stands at a hold (no tick under way)
+        self._present: set[int] = set()   # airships whose module's presence token is up
         self.clock_error: Optional[BaseException] = None
         self.lost: list[tuple[str, int]] = []
         self.failed = False
@@ -218,6 +219,9 @@ class Swarm:
         else:
             self.watcher = LockstepWatcher(self.bus, LOCKSTEP_PHASES[0])
             self._stack.callback(self.watcher.close)
+        if not self._modules_in_master:
+            sub = self.bus.watch_presence(self._on_presence)
+            self._stack.callback(sub.close)
         env_path = o.run_dir / "environment.yaml"
         env_path.write_text(yaml.safe_dump(wind_config_of(self.scenario)))
         for a in self.airships:
@@ -230,7 +234,7 @@ class Swarm:
             while True:
                 self.check_children()
                 missing = set(self.watcher.wait_for_members(participant_names(self.airships, self._modules_in_master), 0.5))
-                missing |= self._modules_not_present()
+                missing |= self._modules_not_present(0.5)
                 if not missing:
                     return
                 if time.monotonic() > deadline:
@@ -239,7 +243,7 @@ class Swarm:
             self.check_children()
             try:
                 self.master.wait_for_participants(timeout_s=0.5)
-                missing = self._modules_not_present()
+                missing = self._modules_not_present(0.5)
                 if not missing:
                     break
                 if time.monotonic() > deadline:
@@ -254,18 +258,32 @@ class Swarm:
     def _modules_in_master(self) -> bool:
         return self.module_clock == "master"
 
-    def _modules_not_present(self) -> set[str]:
+    def _modules_not_present(self, wait_s: float = 0.0) -> set[str]:
         """Module clock "vehicle": the modules whose presence token is not up yet
         (``autopilot-<id>``), of the whole scenario on the clock's host (whose master would
         otherwise tick before another host's modules are up), else of this host. A module
         declares it after its vehicle has heard from it, so once all are present each steps
-        with its vehicle from the first tick on (the master's participants are the SITLs)."""
+        with its vehicle from the first tick on (the master's participants are the SITLs).
+        Waits up to wait_s (wall) for the missing ones."""
         if self._modules_in_master:
             return set()
-        assert self.bus is not None
-        present = self.bus.present(timeout_s=0.5)
         airships = self.scenario.airships if self.part.runs_clock else self.airships
-        return {f"autopilot-{a.id}" for a in airships if a.id not in present}
+        deadline = time.monotonic() + wait_s
+        with self._clock_cv:
+            while True:
+                missing = {f"autopilot-{a.id}" for a in airships if a.id not in self._present}
+                left = deadline - time.monotonic()
+                if not missing or left <= 0.0:
+                    return missing
+                self._clock_cv.wait(left)
+
+    def _on_presence(self, sysid: int, alive: bool) -> None:
+        with self._clock_cv:
+            if alive:
+                self._present.add(sysid)
+            else:
+                self._present.discard(sysid)
+            self._clock_cv.notify_all()
 
     def _router_config(self) -> zenoh.Config:
         """The router's zenoh.Config: the scenario's bus.config_file if any, with this swarm's

@@ -30,9 +30,11 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 
 import argparse
+import contextlib
 import logging
 import signal
 import sys
+import time
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -88,6 +90,38 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+PEER_LINK_RETRY_S = 5.0
+"""--peers: wall s after which a session whose peers have not linked is opened again."""
+
+
+def _open_session(stack: contextlib.ExitStack, endpoints: list[str], peers: int, wait_s: float):
+    """The module's Zenoh session (a client of the router; with ``peers`` a peer that waits until
+    that many other peers have linked to it directly: a router does not forward between peers,
+    so a follower would miss its leader's samples until their link is up). A peer session whose
+    links have not come within PEER_LINK_RETRY_S is closed and opened again, until ``wait_s``:
+    two authenticated peers starting together now and then never linked (Zenoh 1.10; about one
+    start in three in the credentials card once the swarm's start-up timing changed)."""
+    if not peers:
+        return stack.enter_context(open_client(endpoints))
+    deadline = time.monotonic() + wait_s
+    while True:
+        attempt = contextlib.ExitStack()
+        session = attempt.enter_context(open_client(peer_config(endpoints)))
+        left = deadline - time.monotonic()
+        try:
+            wait_for_peers(session, peers, max(0.0, min(PEER_LINK_RETRY_S, left)))
+        except TimeoutError:
+            have = len(session.info.peers_zid())
+            attempt.close()
+            if time.monotonic() >= deadline:
+                raise TimeoutError(f"Zenoh peer session: {have} of {peers} peers linked after {wait_s:g} s "
+                                   "(the others are not up, or the router's gossip does not reach them)") from None
+            log.warning("peers not linked after %.0f s: opening the Zenoh session again", PEER_LINK_RETRY_S)
+            continue
+        stack.enter_context(attempt)
+        return session
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     a = build_parser().parse_args(argv)
     logging.basicConfig(level=a.log_level.upper(), format=f"autopilot-{a.id} %(levelname)s %(message)s")
@@ -123,15 +157,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"airship-autopilot: --peers must be >= 0, got {a.peers}", file=sys.stderr)
         return 2
     endpoints = a.bus or ["tcp/127.0.0.1:7447"]
-    with open_client(peer_config(endpoints) if a.peers else endpoints) as session:
-        if a.peers:
-            try:
-                # A router does not forward between peers: a follower would miss its leader's
-                # samples until their direct link is up.
-                wait_for_peers(session, a.peers, a.peers_wait_s)
-            except TimeoutError as exc:
-                print(f"airship-autopilot {a.id}: {exc}", file=sys.stderr)
-                return 1
+    with contextlib.ExitStack() as stack:
+        try:
+            session = _open_session(stack, endpoints, a.peers, a.peers_wait_s)
+        except TimeoutError as exc:
+            print(f"airship-autopilot {a.id}: {exc}", file=sys.stderr)
+            return 1
         bus = SwarmBus(session, a.swarm)
         vehicle = VehicleLink(url, a.id)
         if a.clock == "vehicle":
