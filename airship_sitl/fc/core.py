@@ -142,9 +142,6 @@ class FlightController:
             "setpoints": 0, "setpoints_rejected": 0, "params_rejected": 0,
             "failsafe_offboard": 0, "failsafe_gcs": 0, "ignored_other_target": 0,
         }
-        self.companion_answer_ns: Optional[int] = None
-        """ts1 of the newest TIMESYNC answer (tc1 != 0) on the companion link: the companion's
-        word that its work of that tick is sent (runner.CompanionLockstep)."""
         self.comm_errors: dict[str, int] = {}
         """Frame-level receive errors of the links (set by the run loop): reported in SYS_STATUS."""
         self.last_denial = ""
@@ -255,8 +252,6 @@ class FlightController:
             self._ftp_nak(m, link)
             return
         if t == "TIMESYNC":
-            if m.tc1 != 0 and link == "companion":
-                self.companion_answer_ns = int(m.ts1)
             if m.tc1 == 0:
                 now_ns = int(self.link_clock.now() * 1e9)
                 self.outbox.send(link, mav.MAVLink_timesync_message(now_ns, m.ts1))

@@ -146,13 +146,18 @@ class CompanionLockstep:
         self.asked_ns: Optional[int] = None
         self.in_step = False
         """Something came from the companion since the last give-up: it is waited for."""
+        self.answered_ns: Optional[int] = None
+        """ts1 of the companion's newest answer (TIMESYNC, tc1 != 0)."""
         self.timeouts = 0
 
     def heard(self, m: Any) -> None:
         """A message from the companion: it is in step from now on; after a give-up only its
         answer to a request puts it back (a companion that talks but never answers, e.g. one
         on its own clock, costs one give-up, not one per message)."""
-        if self.timeouts == 0 or (m.get_type() == "TIMESYNC" and m.tc1 != 0):
+        answer = m.get_type() == "TIMESYNC" and m.tc1 != 0
+        if answer:
+            self.answered_ns = int(m.ts1)
+        if self.timeouts == 0 or answer:
             self.in_step = True
 
     def ask(self, fc: FlightController, t_s: float) -> None:
@@ -160,13 +165,13 @@ class CompanionLockstep:
         self.asked_ns = round(t_s * 1e9)
         fc.outbox.send(self.link, mav.MAVLink_timesync_message(0, self.asked_ns))
 
-    def await_answer(self, fc: FlightController, collect: Callable[[float], None]) -> None:
-        """Read the links (``collect(timeout_s)``) until the companion answered the last
-        request, if it is in step."""
+    def await_answer(self, collect: Callable[[float], None]) -> None:
+        """Read the links (``collect(timeout_s)``, which hands every companion message to
+        `heard`) until the companion answered the last request, if it is in step."""
         if self.asked_ns is None or not self.in_step:
             return
         deadline = time.monotonic() + self.timeout_s
-        while fc.companion_answer_ns != self.asked_ns:
+        while self.answered_ns != self.asked_ns:
             left = deadline - time.monotonic()
             if left <= 0.0:
                 self.in_step = False
@@ -204,10 +209,12 @@ class Runner:
             log.exception("error handling %s on %s", m.get_type(), link)
             self.fc.counters["handler_errors"] = self.fc.counters.get("handler_errors", 0) + 1
 
-    def _io(self, timeout_s: Optional[float], wake: Any = None) -> None:
-        """Handle what was deferred (`_collect`), then serve the links that have data within
-        timeout_s; `wake` (a socket): also return when it becomes readable."""
-        if self._deferred:
+    def _io(self, timeout_s: Optional[float], wake: Any = None, defer: bool = False) -> None:
+        """Handle what was deferred, then serve the links that have data within timeout_s;
+        `wake` (a socket): also return when it becomes readable. ``defer`` (the wait for the
+        companion's answer): what is read is handled at the next call, in arrival order; only
+        the companion hears its messages at once."""
+        if self._deferred and not defer:
             deferred, self._deferred = self._deferred, []
             for m, name in deferred:
                 self._handle(m, name)
@@ -220,21 +227,12 @@ class Runner:
             if link is wake:
                 continue
             for m in link.receive():
-                self._handle(m, link.name)
-
-    def _collect(self, timeout_s: float) -> None:
-        """Read the links that have data within timeout_s; the companion's tick answers are
-        handled now, everything else at the next `_io`, in arrival order."""
-        try:
-            ready, _, _ = select.select(self._socks, [], [], timeout_s)
-        except (InterruptedError, OSError):
-            ready = []
-        for link in ready:
-            for m in link.receive():
-                if link.name == self.companion.link and m.get_type() == "TIMESYNC" and m.tc1 != 0:
+                if not defer:
                     self._handle(m, link.name)
-                else:
-                    self._deferred.append((m, link.name))   # (a companion's: it is in step already)
+                    continue
+                if self.companion is not None and link.name == self.companion.link:
+                    self.companion.heard(m)
+                self._deferred.append((m, link.name))
 
     def flush(self) -> None:
         """Send what the flight controller queued: per link one batch (as few datagrams as fit),
@@ -273,7 +271,7 @@ class Runner:
             self.companion.ask(self.fc, t)
         self.flush()
         if stepped:
-            self.companion.await_answer(self.fc, self._collect)
+            self.companion.await_answer(lambda left: self._io(left, defer=True))
         # Before the ack: once the master has every ack of tick k, each .tlog holds all its
         # airship sent up to tick k (a test or the report reads it at once, no flush period to
         # wait out); while held, every reply is on disk in the pass that sent it.
