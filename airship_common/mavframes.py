@@ -8,7 +8,7 @@ skips pymavlink's byte-stream parser, a third of the formation module's MAVLink 
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 
 V2_MAGIC = 0xFD
 V1_MAGIC = 0xFE
@@ -50,6 +50,28 @@ def split_frames(buf: bytes) -> Iterator[tuple[int, bytes]]:
             return
         yield msgid, buf[at:at + length]
         at += length
+
+
+MAX_DATAGRAM_BYTES = 1400
+"""Frames per UDP datagram up to this size: below the Ethernet MTU and MAVSDK's 2 kB receive
+buffer (pymavlink, MAVProxy, MAVSDK and QGroundControl parse every frame of a datagram)."""
+
+
+def datagrams(frames: Iterable[bytes], max_bytes: int = MAX_DATAGRAM_BYTES) -> list[bytes]:
+    """Whole frames, in order, joined into as few datagrams of at most ``max_bytes`` as fit (a
+    frame longer than that alone in one)."""
+    grams: list[bytes] = []
+    cur: list[bytes] = []
+    size = 0
+    for f in frames:
+        if cur and size + len(f) > max_bytes:
+            grams.append(b"".join(cur))
+            cur, size = [], 0
+        cur.append(f)
+        size += len(f)
+    if cur:
+        grams.append(b"".join(cur))
+    return grams
 
 
 def read_datagrams(conn) -> Iterator[bytes]:

@@ -72,7 +72,8 @@ def participant_names(airships, modules: bool = False) -> set[str]:
     """The lockstep participants of these airships: ``sitl-<id>``, and ``autopilot-<id>`` when
     the formation modules step with the master (module clock "master") instead of with their
     vehicles."""
-    return {n for a in airships for n in ((f"sitl-{a.id}", f"autopilot-{a.id}") if modules else (f"sitl-{a.id}",))}
+    names = {f"sitl-{a.id}" for a in airships}
+    return names | {f"autopilot-{a.id}" for a in airships} if modules else names
 
 
 def wind_config_of(scenario: Scenario) -> dict:

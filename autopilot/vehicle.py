@@ -19,7 +19,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 from airship_common.geodesy import NedFrame
-from airship_common.mavframes import decode_frame, decode_frames, read_datagrams, sender_of, split_frames
+from airship_common.mavframes import datagrams, decode_frame, decode_frames, read_datagrams, sender_of, split_frames
 from airship_common.mavlink2 import mavlink2_connection
 from airship_common.mavlink_ids import FORMATION_MODULE_COMPONENT_ID, FC_COMPONENT_ID
 
@@ -141,15 +141,11 @@ class SensedObstacle:
     half_width_rad: float
 
 
-MAX_DATAGRAM_BYTES = 1400   # as the SITL sends (airship_sitl.links.udp): below the Ethernet MTU
-
-
 class _HeldSends:
     """pymavlink's writer while a lockstep tick's sends are held: frames collect here and go
     out together (`VehicleLink.send_held`)."""
 
-    def __init__(self, conn) -> None:
-        self.conn = conn
+    def __init__(self) -> None:
         self.frames: list[bytes] = []
 
     def write(self, buf) -> None:
@@ -377,25 +373,17 @@ class VehicleLink:
         """Collect what is sent from now on until `send_held` (a datagram link's tick: one
         datagram instead of one per message, fewer system calls on both ends)."""
         if self._datagrams and not isinstance(self.conn.mav.file, _HeldSends):
-            self.conn.mav.file = _HeldSends(self.conn)
+            self.conn.mav.file = _HeldSends()
 
     def send_held(self) -> None:
-        """Send what `hold_sends` collected, in order, in as few datagrams as fit
-        MAX_DATAGRAM_BYTES, and send directly again."""
+        """Send what `hold_sends` collected, in order, in as few datagrams as fit (as the SITL
+        sends: mavframes.datagrams), and send directly again."""
         held = self.conn.mav.file
         if not isinstance(held, _HeldSends):
             return
         self.conn.mav.file = self.conn
-        cur: list[bytes] = []
-        size = 0
-        for f in held.frames:
-            if cur and size + len(f) > MAX_DATAGRAM_BYTES:
-                self.conn.write(b"".join(cur))
-                cur, size = [], 0
-            cur.append(f)
-            size += len(f)
-        if cur:
-            self.conn.write(b"".join(cur))
+        for gram in datagrams(held.frames):
+            self.conn.write(gram)
 
     def answer_tick(self, ts1_ns: int, t_s: float) -> None:
         """Answer the vehicle's TIMESYNC request ts1_ns (TIMESYNC tc1 = t_s in ns, never 0):

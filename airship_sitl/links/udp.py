@@ -38,6 +38,8 @@ from typing import Any, Optional, Sequence
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from airship_common.mavframes import MAX_DATAGRAM_BYTES, datagrams
+
 from airship_sitl.fc.fastpack import PackedMessage
 from airship_sitl.links.tlog import TlogWriter
 
@@ -48,7 +50,6 @@ except ImportError:  # pymavlink's own (slower) X.25 CRC
 
 SIGNING_EPOCH_S = 1420070400  # 2015-01-01T00:00:00Z
 UNSIGNED_ALLOWED = {mav.MAVLINK_MSG_ID_RADIO_STATUS}
-MAX_DATAGRAM_BYTES = 1400   # below the Ethernet MTU and MAVSDK's 2 kB receive buffer
 DEAD_PROBE_S = 1.0          # wall s: longest gap between probes of a target that refused a datagram
 _HEARTBEAT_ID = mav.MAVLINK_MSG_ID_HEARTBEAT
 _HDR_V2 = struct.Struct("<BBBBBBBHB")
@@ -303,16 +304,7 @@ class UdpLink:
         if not msgs:
             return
         t = time.time() if self.codec.tlog is not None else None
-        grams: list[bytes] = []
-        cur: list[bytes] = []
-        size = 0
-        for f in self.codec.encode_batch(msgs, payloads, t):
-            if cur and size + len(f) > MAX_DATAGRAM_BYTES:
-                grams.append(b"".join(cur))
-                cur, size = [], 0
-            cur.append(f)
-            size += len(f)
-        grams.append(b"".join(cur))
+        grams = datagrams(self.codec.encode_batch(msgs, payloads, t), MAX_DATAGRAM_BYTES)
         heartbeat = self._recverr and any(m.get_msgId() == _HEARTBEAT_ID for m in msgs)
         self._send_datagrams(grams, heartbeat)
 
