@@ -16,8 +16,10 @@ from typing import Optional, Sequence
 import numpy as np
 
 from airship_sitl.control import lowlevel as ll
+from airship_sitl.control import wind_observer
 from airship_sitl.control.lowlevel import LowLevelController, Measured
-from airship_sitl.control.references import (HeadingSpeedAltitude, Idle, PositionTarget, Reference,
+from airship_sitl.control.references import (CourseSpeedAltitude, HeadingSpeedAltitude, Idle,
+                                             PositionTarget, Reference,
                                              VelocityTarget)
 from airship_sitl.environment.paper_mode import NoDisturbance
 from airship_sitl.environment.protocols import BodyDisturbance, WindField
@@ -61,6 +63,7 @@ class Airship:
         # its compiled twin's vectors (control/lowlevel.py compiled_update): one call per step
         self._gains = ll.gain_vector(self.controller)
         self._loop = np.zeros(ll.NSTATE)
+        self._W = np.zeros(ll.NWIND)   # the low-level control's wind estimate (control/lowlevel.py)
         self._ref = np.zeros(ll.NREF)
         self._u_cmd = np.zeros(4)
         lim = model.cfg.control.limits
@@ -87,6 +90,7 @@ class Airship:
         for ref in (Idle(), PositionTarget((20.0, 0.0, -10.0), None, None),
                     VelocityTarget((1.0, 0.0, 0.1), 0.0, 0.0),
                     HeadingSpeedAltitude(0.1, 1.0, 10.0, 0.01, 0.0, 0.1),
+                    CourseSpeedAltitude(0.1, 1.0, 10.0, 0.01),
                     PositionTarget((0.0, 0.0, 0.0), None, 0.5)):
             for _ in range(3):
                 scratch.step(ref)
@@ -96,7 +100,7 @@ class Airship:
         for vw, tau in ((np.zeros(3), np.zeros(6)), (np.zeros(3), scratch._tau_disturbance())):
             ll.closed_loop_rk4(scratch.x.copy(), scratch._ref.copy(), scratch._loop.copy(),
                                scratch._gains, scratch._obs, vw, tau, scratch.dt_s, np.zeros(4),
-                               *scratch._args)
+                               scratch._W.copy(), *scratch._args)
             dyn.observe(scratch.x, vw, scratch._obs[dyn.O_V:dyn.O_V + 3], scratch.dt_s,
                         *scratch._obs_args)
 
@@ -116,7 +120,7 @@ class Airship:
         ll.encode_reference(reference, self._ref)
         self.x, o, self._saturated, thrust, p_ned = ll.closed_loop_steps_calm(
             n, self.x, self._ref, self._loop, self._gains, self._obs, _ZERO6, self.dt_s,
-            self._u_cmd, *self._args)
+            self._u_cmd, self._W, *self._args)
         for _ in range(n):
             self.t_s += self.dt_s
         self._publish(o)
@@ -134,6 +138,7 @@ class Airship:
         self.x[dyn.IX_Q:dyn.IX_Q + 4] = euler2q(0.0, 0.0, float(yaw_rad))
         self.controller.reset()
         ll.reset_loop_state(self._loop)
+        self._W[:] = 0.0
         self._wind_now = self._wind_at(self.x[0:3], self.t_s)
         self._observe(_ZERO3, 0.0)
 
@@ -164,15 +169,26 @@ class Airship:
     def state(self) -> VehicleState:
         return self._state
 
-    def measured(self) -> Measured:
-        """Controller inputs from the truth state (perfect estimation)."""
+    @property
+    def wind_estimate_ne_mps(self) -> Optional[tuple[float, float]]:
+        """The low-level control's wind estimate (m/s, north/east; control/wind_observer.py),
+        None before its first step."""
+        return wind_observer.estimate(self._W)
+
+    def measure(self) -> Measured:
+        """Take the readable LowLevelController's inputs for the coming step: the measured state,
+        after one step of the wind observer, and tau_passive evaluated with its estimate (as the
+        compiled loop does: a call advances the observer, so call it once per step)."""
+        tp = ll.observe_and_passive(self.x, self._obs, self._W, self.dt_s, *self._obs_args)
+        w_n, w_e = float(self._W[wind_observer.W_N]), float(self._W[wind_observer.W_E])
         o = self._obs.tolist()
         return Measured(
             psi_rad=o[dyn.O_RPY + 2], theta_rad=o[dyn.O_RPY + 1], phi_rad=o[dyn.O_RPY],
             r_radps=o[dyn.O_W + 2], u_mps=o[dyn.O_VB], u_r_mps=o[dyn.O_VREL],
             w_r_mps=o[dyn.O_VREL + 2], h_up_m=-o[dyn.O_P + 2], h_dot_mps=-o[dyn.O_V + 2],
             p_n_m=o[dyn.O_P], p_e_m=o[dyn.O_P + 1], v_n_mps=o[dyn.O_V], v_e_mps=o[dyn.O_V + 1],
-            mu_rad=float(self.x[dyn.IX_ACT + 2]), tau_passive=tuple(o[dyn.O_TAUP:dyn.O_TAUP + 6]))
+            mu_rad=float(self.x[dyn.IX_ACT + 2]), tau_passive=tuple(tp.tolist()),
+            w_n_mps=w_n, w_e_mps=w_e)
 
     def step(self, reference: Reference = Idle()) -> VehicleState:
         """Advance one dt_s under `reference` (closed loop): the low-level controller's update
@@ -183,14 +199,14 @@ class Airship:
         if self._calm:  # calm air: the observation in the same compiled call
             self.x, o, self._saturated = ll.closed_loop_step_calm(
                 self.x, self._ref, self._loop, self._gains, self._obs, tau_d, self.dt_s, self._u_cmd,
-                *self._args)
+                self._W, *self._args)
             self.t_s += self.dt_s
             self._publish(o)
             return self._state
         v_before = self._obs[dyn.O_V:dyn.O_V + 3]
         self.x, self._saturated = ll.closed_loop_rk4(
             self.x, self._ref, self._loop, self._gains, self._obs, self._wind_now, tau_d, self.dt_s,
-            self._u_cmd, *self._args)
+            self._u_cmd, self._W, *self._args)
         return self._advance(v_before)
 
     def step_open_loop(self, u_cmd: np.ndarray) -> VehicleState:

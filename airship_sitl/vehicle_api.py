@@ -8,7 +8,7 @@ The flight controller holds a `SimulatedAirship`, calls `step(reference)` once p
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Optional, Protocol
 
 import numpy as np
 
@@ -74,6 +74,12 @@ class SimulatedAirship(Protocol):
 
     @property
     def state(self) -> VehicleState: ...
+
+    @property
+    def wind_estimate_ne_mps(self) -> Optional[tuple[float, float]]:
+        """The onboard wind estimate (m/s, north/east), None before there is one; what the
+        vehicle knows of the wind (the state's wind_ned_mps is the simulator's truth)."""
+        ...
 
     def step(self, reference: Reference) -> VehicleState:
         """Advance one dt_s holding `reference`; return the new state."""

@@ -19,6 +19,16 @@ hull is of the size of the control authority, and a damping-only feed-forward ov
 and lets a 30 deg heading step overshoot to 100 deg. All gains follow from the model file's
 bandwidths; the integrators stop while the allocation saturates (conditional-integration
 anti-windup).
+
+Wind (docs/control.md, "Wind"): the controller knows only what the airship measures: its
+INS (body velocity over ground, attitude, rates), the pitot's body-x airspeed u_r and its
+thrusters' state. Its wind estimate is control/wind_observer.py's, the wind that makes the
+airship's model agree with the measured motion. tau_passive is evaluated with
+the body velocity relative to that estimated air, never the simulator's true wind or gust.
+Velocity, position and course references are flown with it: the heading is the direction of the
+air velocity that makes the asked ground velocity good (the wind triangle); on station in a wind
+the airship heads into it and holds its position with small ground velocities
+(HOLD_GAIN_PER_S, HOLD_SPEED_MPS).
 """
 
 from __future__ import annotations
@@ -28,7 +38,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from airship_common.navigation import wind_triangle_values
 from airship_sitl.control.references import (
+    CourseSpeedAltitude,
     HeadingSpeedAltitude,
     Idle,
     PositionTarget,
@@ -36,6 +48,16 @@ from airship_sitl.control.references import (
     VelocityTarget,
 )
 from airship_sitl.physics.params import AirshipModel
+
+
+HOLD_WIND_MPS = 0.2
+"""Above this estimated wind (m/s) station keeping heads into the wind instead of holding a yaw."""
+HOLD_GAIN_PER_S = 0.1
+"""Station keeping: ground velocity (m/s) asked per m of position error ..."""
+HOLD_SPEED_MPS = 0.5
+"""... up to this ground speed (m/s)."""
+STEERAGE_MPS = 0.3
+"""Least airspeed (m/s) along the course that CourseSpeedAltitude asks for (steerage)."""
 
 
 def _ssa(a: float) -> float:
@@ -64,7 +86,9 @@ class Measured:
     v_n_mps: float
     v_e_mps: float
     mu_rad: float           # actual vectoring angle
-    tau_passive: tuple[float, float, float, float, float, float]  # N, N m (see module docstring)
+    tau_passive: tuple[float, float, float, float, float, float]  # N, N m, with the wind estimate
+    w_n_mps: float = 0.0    # the wind estimate (control/wind_observer.py), north
+    w_e_mps: float = 0.0    # and east
 
 
 @dataclass
@@ -137,17 +161,23 @@ class LowLevelController:
 
     def _guidance(self, ref: Reference, m: Measured, dt: float):
         s = self._s
+        w_n, w_e = m.w_n_mps, m.w_e_mps
         if isinstance(ref, HeadingSpeedAltitude):
             return ref.psi_rad, ref.r_ff_radps, _clip(ref.u_mps, self.u_min, self.u_max), ref.u_dot_ff_mps2, ref.h_up_m, ref.h_dot_ff_mps
+        if isinstance(ref, CourseSpeedAltitude):
+            psi_d, _va, u_g, _vg = wind_triangle_values(ref.chi_rad, ref.v_mps, w_n, w_e, STEERAGE_MPS, self.u_max)
+            align = max(0.0, math.cos(_ssa(m.psi_rad - psi_d))) ** 4
+            return psi_d, ref.chi_dot_ff_radps, _clip(u_g * align, self.u_min, self.u_max), 0.0, ref.h_up_m, 0.0
         if isinstance(ref, VelocityTarget):
             vn, ve, vd = ref.v_ned_mps
-            vh = math.hypot(vn, ve)
+            a_n, a_e = vn - w_n, ve - w_e   # the air velocity that makes (vn, ve) good
+            va = math.hypot(a_n, a_e)
             if s.h_hold_m is None:
                 s.h_hold_m = m.h_up_m
             hd = _clip(-vd, -self.climb_max, self.climb_max)
             s.h_hold_m += hd * dt
-            if vh > 0.05 * self.u_max:
-                psi_d = math.atan2(ve, vn)
+            if va > 0.05 * self.u_max:
+                psi_d = math.atan2(a_e, a_n)
                 s.psi_hold_rad = psi_d
             elif ref.yaw_rad is not None:
                 psi_d = ref.yaw_rad
@@ -159,7 +189,8 @@ class LowLevelController:
                     s.psi_hold_rad = m.psi_rad
                 psi_d = s.psi_hold_rad
             align = max(0.0, math.cos(_ssa(m.psi_rad - psi_d)))
-            return psi_d, 0.0, _clip(vh * align, self.u_min, self.u_max), 0.0, s.h_hold_m, hd
+            u_g = vn * math.cos(psi_d) + ve * math.sin(psi_d)
+            return psi_d, 0.0, _clip(u_g * align, self.u_min, self.u_max), 0.0, s.h_hold_m, hd
         if isinstance(ref, PositionTarget):
             n, e, d = ref.p_ned_m
             dn, de = n - m.p_n_m, e - m.p_e_m
@@ -174,21 +205,35 @@ class LowLevelController:
                 s.on_station = True
                 s.psi_hold_rad = m.psi_rad
             if s.on_station:
-                psi_d = ref.yaw_rad if ref.yaw_rad is not None else s.psi_hold_rad
-                return psi_d, 0.0, 0.0, 0.0, -d, 0.0
+                if math.hypot(w_n, w_e) < HOLD_WIND_MPS:
+                    psi_d = ref.yaw_rad if ref.yaw_rad is not None else s.psi_hold_rad
+                    return psi_d, 0.0, 0.0, 0.0, -d, 0.0
+                # In a wind: head into the air velocity that holds the point (weathervane), the
+                # position error asking for a small ground velocity.
+                k = min(HOLD_GAIN_PER_S, HOLD_SPEED_MPS / dist) if dist > 0.0 else HOLD_GAIN_PER_S
+                g_n, g_e = k * dn, k * de
+                psi_d = math.atan2(g_e - w_e, g_n - w_n)
+                u_g = g_n * math.cos(psi_d) + g_e * math.sin(psi_d)
+                return psi_d, 0.0, _clip(u_g, self.u_min, self.u_max), 0.0, -d, 0.0
             u_lim = self.u_max if ref.max_speed_mps is None else min(self.u_max, ref.max_speed_mps)
             bearing = math.atan2(de, dn)
+            v_g = min(u_lim, self.stopping_speed(dist))
+            g_n, g_e = v_g * math.cos(bearing), v_g * math.sin(bearing)
+            a_n, a_e = g_n - w_n, g_e - w_e
+            psi_d = math.atan2(a_e, a_n) if math.hypot(a_n, a_e) > 1e-6 else bearing
             # cos^4: a target well off the nose is turned towards at near-zero speed (the stern
             # thruster pivots the hull) instead of being orbited at the minimum turn radius.
-            align = max(0.0, math.cos(_ssa(m.psi_rad - bearing))) ** 4
-            u_d = min(u_lim, self.stopping_speed(dist)) * align
-            return bearing, 0.0, u_d, 0.0, -d, 0.0
+            align = max(0.0, math.cos(_ssa(m.psi_rad - psi_d))) ** 4
+            u_g = g_n * math.cos(psi_d) + g_e * math.sin(psi_d)
+            u_d = min(u_lim, max(0.0, u_g)) * align
+            return psi_d, 0.0, u_d, 0.0, -d, 0.0
         raise TypeError(f"unsupported reference {ref!r}")
 
     # -- loops and allocation -------------------------------------------------------------------
 
     def update(self, ref: Reference, m: Measured, dt: float) -> Allocation:
-        """Thruster commands for one physics step of dt (s)."""
+        """Thruster commands for one physics step of dt (s); m carries the wind estimate of the
+        step and tau_passive evaluated with it (Airship.measure, control/wind_observer.py)."""
         s = self._s
         if isinstance(ref, Idle):
             self.reset()
@@ -275,11 +320,13 @@ class LowLevelController:
 
 from numba import njit  # noqa: E402
 
+from airship_sitl.control import wind_observer as _wo  # noqa: E402
 from airship_sitl.physics import dynamics as _dyn  # noqa: E402
 
 # Reference vector: [kind, f0..f5, flag0, flag1] (flags 1.0 = the optional field is set)
-REF_IDLE, REF_HSA, REF_VEL, REF_POS = 0.0, 1.0, 2.0, 3.0
+REF_IDLE, REF_HSA, REF_VEL, REF_POS, REF_CSA = 0.0, 1.0, 2.0, 3.0, 4.0
 NREF = 9
+NWIND = _wo.NW   # the wind observer's state (control/wind_observer.py), kept across mode changes
 # Loop state vector: i_u, i_psi, i_h, h_hold_m, has_h_hold, psi_hold_rad, has_psi_hold, on_station, mode
 S_IU, S_IPSI, S_IH, S_HHOLD, S_HAS_HHOLD, S_PSIHOLD, S_HAS_PSIHOLD, S_ONSTATION, S_MODE = range(9)
 NSTATE = 9
@@ -296,6 +343,9 @@ def encode_reference(ref: Reference, out: np.ndarray) -> None:
     if isinstance(ref, HeadingSpeedAltitude):
         out[0] = REF_HSA
         out[1:7] = (ref.psi_rad, ref.u_mps, ref.h_up_m, ref.r_ff_radps, ref.u_dot_ff_mps2, ref.h_dot_ff_mps)
+    elif isinstance(ref, CourseSpeedAltitude):
+        out[0] = REF_CSA
+        out[1:5] = (ref.chi_rad, ref.v_mps, ref.h_up_m, ref.chi_dot_ff_radps)
     elif isinstance(ref, VelocityTarget):
         out[0] = REF_VEL
         out[1:4] = ref.v_ned_mps
@@ -343,6 +393,7 @@ _JIT = dict(cache=True, nogil=True)
 # The compiled controller uses the Python controller's own helpers, compiled.
 _ssa_c = njit(**_JIT)(_ssa)
 _clip_c = njit(**_JIT)(_clip)
+_wind_triangle_c = njit(**_JIT)(wind_triangle_values)
 
 
 @njit(**_JIT)
@@ -404,10 +455,12 @@ def _reset_c(S: np.ndarray) -> None:
 
 @njit(**_JIT)
 def compiled_update(ref: np.ndarray, S: np.ndarray, G: np.ndarray, o: np.ndarray, mu_rad: float,
-                    dt: float, u_cmd: np.ndarray) -> bool:
+                    dt: float, u_cmd: np.ndarray, tp: np.ndarray, W: np.ndarray) -> bool:
     """LowLevelController.update on vectors: reference `ref`, loop state `S` (updated in place),
-    gains `G`, the observation vector `o` of physics.dynamics.observe and the actual vectoring
-    angle; writes [T_port, T_stbd, mu, T_stern] into u_cmd and returns whether a limit bound."""
+    gains `G`, the observation vector `o` of physics.dynamics.observe, the actual vectoring
+    angle, the wind observer's state `W` and tau_passive `tp` evaluated with its estimate;
+    writes [T_port, T_stbd, mu, T_stern] into u_cmd and returns whether a limit bound."""
+    w_n, w_e = W[_wo.W_N], W[_wo.W_E]
     kind = ref[0]
     if kind == REF_IDLE:
         _reset_c(S)
@@ -429,16 +482,21 @@ def compiled_update(ref: np.ndarray, S: np.ndarray, G: np.ndarray, o: np.ndarray
     # guidance
     if kind == REF_HSA:
         psi_d, r_ff, u_d, u_dot_ff, h_d, hd_ff = ref[1], ref[4], _clip_c(ref[2], u_min, u_max), ref[5], ref[3], ref[6]
+    elif kind == REF_CSA:
+        psi_d, _va, u_g, _vg = _wind_triangle_c(ref[1], ref[2], w_n, w_e, STEERAGE_MPS, u_max)
+        align = max(0.0, math.cos(_ssa_c(psi_m - psi_d))) ** 4.0
+        r_ff, u_d, u_dot_ff, h_d, hd_ff = ref[4], _clip_c(u_g * align, u_min, u_max), 0.0, ref[3], 0.0
     elif kind == REF_VEL:
         vn, ve, vd = ref[1], ref[2], ref[3]
-        vh = _hypot_c(vn, ve)
+        a_n, a_e = vn - w_n, ve - w_e
+        va = _hypot_c(a_n, a_e)
         if S[S_HAS_HHOLD] == 0.0:
             S[S_HHOLD] = h_m
             S[S_HAS_HHOLD] = 1.0
         hd = _clip_c(-vd, -climb_max, climb_max)
         S[S_HHOLD] += hd * dt
-        if vh > 0.05 * u_max:
-            psi_d = math.atan2(ve, vn)
+        if va > 0.05 * u_max:
+            psi_d = math.atan2(a_e, a_n)
             S[S_PSIHOLD] = psi_d
             S[S_HAS_PSIHOLD] = 1.0
         elif ref[7] != 0.0:
@@ -453,7 +511,8 @@ def compiled_update(ref: np.ndarray, S: np.ndarray, G: np.ndarray, o: np.ndarray
                 S[S_HAS_PSIHOLD] = 1.0
             psi_d = S[S_PSIHOLD]
         align = max(0.0, math.cos(_ssa_c(psi_m - psi_d)))
-        psi_d, r_ff, u_d, u_dot_ff, h_d, hd_ff = psi_d, 0.0, _clip_c(vh * align, u_min, u_max), 0.0, S[S_HHOLD], hd
+        u_g = vn * math.cos(psi_d) + ve * math.sin(psi_d)
+        psi_d, r_ff, u_d, u_dot_ff, h_d, hd_ff = psi_d, 0.0, _clip_c(u_g * align, u_min, u_max), 0.0, S[S_HHOLD], hd
     else:
         n, e, d = ref[1], ref[2], ref[3]
         dn, de = n - pn, e - pe
@@ -467,15 +526,28 @@ def compiled_update(ref: np.ndarray, S: np.ndarray, G: np.ndarray, o: np.ndarray
             S[S_PSIHOLD] = psi_m
             S[S_HAS_PSIHOLD] = 1.0
         if S[S_ONSTATION] != 0.0:
-            psi_d = ref[4] if ref[7] != 0.0 else S[S_PSIHOLD]
-            r_ff, u_d, u_dot_ff, h_d, hd_ff = 0.0, 0.0, 0.0, -d, 0.0
+            if _hypot_c(w_n, w_e) < HOLD_WIND_MPS:
+                psi_d = ref[4] if ref[7] != 0.0 else S[S_PSIHOLD]
+                r_ff, u_d, u_dot_ff, h_d, hd_ff = 0.0, 0.0, 0.0, -d, 0.0
+            else:
+                k = min(HOLD_GAIN_PER_S, HOLD_SPEED_MPS / dist) if dist > 0.0 else HOLD_GAIN_PER_S
+                g_n, g_e = k * dn, k * de
+                psi_d = math.atan2(g_e - w_e, g_n - w_n)
+                u_g = g_n * math.cos(psi_d) + g_e * math.sin(psi_d)
+                r_ff, u_d, u_dot_ff, h_d, hd_ff = 0.0, _clip_c(u_g, u_min, u_max), 0.0, -d, 0.0
         else:
             u_lim = u_max if ref[8] == 0.0 else min(u_max, ref[5])
             bearing = math.atan2(de, dn)
-            align = max(0.0, math.cos(_ssa_c(psi_m - bearing))) ** 4.0
             xs = min(G[G_XUU] * dist / G[G_M11], 30.0)
             stop_u = G[G_DU] / G[G_XUU] * math.expm1(xs)
-            psi_d, r_ff, u_d, u_dot_ff, h_d, hd_ff = bearing, 0.0, min(u_lim, stop_u) * align, 0.0, -d, 0.0
+            v_g = min(u_lim, stop_u)
+            g_n, g_e = v_g * math.cos(bearing), v_g * math.sin(bearing)
+            a_n, a_e = g_n - w_n, g_e - w_e
+            psi_d = math.atan2(a_e, a_n) if _hypot_c(a_n, a_e) > 1e-6 else bearing
+            align = max(0.0, math.cos(_ssa_c(psi_m - psi_d))) ** 4.0
+            u_g = g_n * math.cos(psi_d) + g_e * math.sin(psi_d)
+            u_d = min(u_lim, max(0.0, u_g)) * align
+            r_ff, u_dot_ff, h_d, hd_ff = 0.0, 0.0, -d, 0.0
     # loops
     e_psi = _ssa_c(psi_m - psi_d)
     r_ref = _clip_c(r_ff - G[G_KPSI] * e_psi - G[G_KIPSI] * S[S_IPSI], -G[G_RMAX], G[G_RMAX])
@@ -487,9 +559,9 @@ def compiled_update(ref: np.ndarray, S: np.ndarray, G: np.ndarray, o: np.ndarray
     a_u = u_dot_ff - G[G_KU] * e_u - G[G_KIU] * S[S_IU]
     cth, sth = math.cos(theta_m), math.sin(theta_m)
     a_z = (a_down + sth * a_u) / max(cth, 0.2)
-    X_d = G[G_M11] * a_u - o[_dyn.O_TAUP]
-    Z_d = G[G_M33] * a_z - o[_dyn.O_TAUP + 2]
-    N_d = G[G_M66] * a_r - o[_dyn.O_TAUP + 5]
+    X_d = G[G_M11] * a_u - tp[0]
+    Z_d = G[G_M33] * a_z - tp[2]
+    N_d = G[G_M66] * a_r - tp[5]
     # allocation (LowLevelController._allocate)
     T_max = G[G_TMAX]
     y_p = G[G_YP]
@@ -536,26 +608,42 @@ def compiled_update(ref: np.ndarray, S: np.ndarray, G: np.ndarray, o: np.ndarray
 
 
 @njit(**_JIT)
+def observe_and_passive(x: np.ndarray, o: np.ndarray, W: np.ndarray, dt: float, P: np.ndarray,
+                        MRB: np.ndarray, MA: np.ndarray, DL: np.ndarray, strip_x: np.ndarray,
+                        strip_Ddx: np.ndarray) -> np.ndarray:
+    """One step of the wind observer on W (its pitot reading is o's body-x airspeed), then
+    tau_passive of x with the air moving at the estimate: what the
+    controller can know of the loads on the hull (module docstring, "Wind")."""
+    _wo.observe(W, x, o[_dyn.O_VREL], dt, P, MRB, MA, DL, strip_x, strip_Ddx)
+    vw = np.zeros(3)
+    vw[0], vw[1], vw[2] = W[_wo.W_N], W[_wo.W_E], W[_wo.W_D]
+    return _dyn.tau_passive(x, vw, P, MRB, MA, DL, strip_x, strip_Ddx)
+
+
+@njit(**_JIT)
 def closed_loop_rk4(x: np.ndarray, ref: np.ndarray, S: np.ndarray, G: np.ndarray, o: np.ndarray,
                     vw_ned: np.ndarray, tau_dist: np.ndarray, dt: float, u_cmd: np.ndarray,
-                    P: np.ndarray, MRB: np.ndarray, MA: np.ndarray, Minv: np.ndarray, DL: np.ndarray,
-                    strip_x: np.ndarray, strip_Ddx: np.ndarray):
-    """One closed-loop physics step: `compiled_update` from the observation `o` of x, then
-    physics.dynamics.rk4_step with the commands held. Returns (x after dt, saturated)."""
-    sat = compiled_update(ref, S, G, o, x[_dyn.IX_ACT + 2], dt, u_cmd)
+                    W: np.ndarray, P: np.ndarray, MRB: np.ndarray, MA: np.ndarray, Minv: np.ndarray,
+                    DL: np.ndarray, strip_x: np.ndarray, strip_Ddx: np.ndarray):
+    """One closed-loop physics step: `compiled_update` from the observation `o` of x (and the
+    wind estimate W, updated in place), then physics.dynamics.rk4_step in the true wind vw_ned
+    with the commands held. Returns (x after dt, saturated)."""
+    tp = observe_and_passive(x, o, W, dt, P, MRB, MA, DL, strip_x, strip_Ddx)
+    sat = compiled_update(ref, S, G, o, x[_dyn.IX_ACT + 2], dt, u_cmd, tp, W)
     xn = _dyn.rk4_step(x, u_cmd, vw_ned, tau_dist, dt, P, MRB, MA, Minv, DL, strip_x, strip_Ddx)
     return xn, sat
 
 
 @njit(**_JIT)
 def closed_loop_step_calm(x: np.ndarray, ref: np.ndarray, S: np.ndarray, G: np.ndarray, o: np.ndarray,
-                          tau_dist: np.ndarray, dt: float, u_cmd: np.ndarray, P: np.ndarray,
-                          MRB: np.ndarray, MA: np.ndarray, Minv: np.ndarray, DL: np.ndarray,
-                          strip_x: np.ndarray, strip_Ddx: np.ndarray):
-    """`closed_loop_rk4` in calm air (wind 0) followed by physics.dynamics.observe of the new
-    state: returns (x after dt, its observation vector, saturated)."""
+                          tau_dist: np.ndarray, dt: float, u_cmd: np.ndarray, W: np.ndarray,
+                          P: np.ndarray, MRB: np.ndarray, MA: np.ndarray, Minv: np.ndarray,
+                          DL: np.ndarray, strip_x: np.ndarray, strip_Ddx: np.ndarray):
+    """`closed_loop_rk4` in calm air (true wind 0) followed by physics.dynamics.observe of the
+    new state: returns (x after dt, its observation vector, saturated)."""
     vw = np.zeros(3)
-    sat = compiled_update(ref, S, G, o, x[_dyn.IX_ACT + 2], dt, u_cmd)
+    tp = observe_and_passive(x, o, W, dt, P, MRB, MA, DL, strip_x, strip_Ddx)
+    sat = compiled_update(ref, S, G, o, x[_dyn.IX_ACT + 2], dt, u_cmd, tp, W)
     xn = _dyn.rk4_step(x, u_cmd, vw, tau_dist, dt, P, MRB, MA, Minv, DL, strip_x, strip_Ddx)
     v_prev = o[_dyn.O_V:_dyn.O_V + 3]
     on = _dyn.observe(xn, vw, v_prev, dt, P, MRB, MA, DL, strip_x, strip_Ddx)
@@ -565,8 +653,9 @@ def closed_loop_step_calm(x: np.ndarray, ref: np.ndarray, S: np.ndarray, G: np.n
 @njit(**_JIT)
 def closed_loop_steps_calm(n: int, x: np.ndarray, ref: np.ndarray, S: np.ndarray, G: np.ndarray,
                            o: np.ndarray, tau_dist: np.ndarray, dt: float, u_cmd: np.ndarray,
-                           P: np.ndarray, MRB: np.ndarray, MA: np.ndarray, Minv: np.ndarray,
-                           DL: np.ndarray, strip_x: np.ndarray, strip_Ddx: np.ndarray):
+                           W: np.ndarray, P: np.ndarray, MRB: np.ndarray, MA: np.ndarray,
+                           Minv: np.ndarray, DL: np.ndarray, strip_x: np.ndarray,
+                           strip_Ddx: np.ndarray):
     """`n` steps of `closed_loop_step_calm` under one reference, in one call: returns (x after
     n dt, its observation vector, saturated in the last step, |T_port| + |T_stbd| + |T_stern|
     (N) after each step, p_ned (m, n x 3) after each step). The same arithmetic as n single
@@ -575,8 +664,8 @@ def closed_loop_steps_calm(n: int, x: np.ndarray, ref: np.ndarray, S: np.ndarray
     p_ned = np.empty((n, 3))
     sat = False
     for i in range(n):
-        x, o, sat = closed_loop_step_calm(x, ref, S, G, o, tau_dist, dt, u_cmd, P, MRB, MA, Minv,
-                                          DL, strip_x, strip_Ddx)
+        x, o, sat = closed_loop_step_calm(x, ref, S, G, o, tau_dist, dt, u_cmd, W, P, MRB, MA,
+                                          Minv, DL, strip_x, strip_Ddx)
         thrust[i] = abs(x[_dyn.IX_ACT]) + abs(x[_dyn.IX_ACT + 1]) + abs(x[_dyn.IX_ACT + 3])
         p_ned[i, 0], p_ned[i, 1], p_ned[i, 2] = x[_dyn.IX_P], x[_dyn.IX_P + 1], x[_dyn.IX_P + 2]
     return x, o, sat, thrust, p_ned

@@ -42,6 +42,7 @@ ID = {
     "EXTENDED_SYS_STATE": M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
     "OBSTACLE_DISTANCE": M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE,
     "GPS_GLOBAL_ORIGIN": M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
+    "WIND_COV": M.MAVLINK_MSG_ID_WIND_COV,
 }
 
 # message id -> parameter holding its default rate (Hz)
@@ -58,6 +59,7 @@ STREAM_RATE_PARAM: dict[int, str] = {
     ID["SYSTEM_TIME"]: "SR_EXT_HZ",
     ID["VFR_HUD"]: "SR_HUD_HZ",
     ID["POSITION_TARGET_LOCAL_NED"]: "SR_HUD_HZ",
+    ID["WIND_COV"]: "SR_HUD_HZ",
     ID["OBSTACLE_DISTANCE"]: "SR_OBST_HZ",
     ID["HOME_POSITION"]: "SR_HOME_HZ",
     ID["GPS_GLOBAL_ORIGIN"]: "SR_HOME_HZ",
@@ -73,7 +75,8 @@ DATA_STREAM_GROUPS: dict[int, tuple[int, ...]] = {
     M.MAV_DATA_STREAM_EXTRA1: (ID["ATTITUDE"], ID["ATTITUDE_QUATERNION"]),
     M.MAV_DATA_STREAM_EXTRA2: (ID["VFR_HUD"],),
     M.MAV_DATA_STREAM_EXTRA3: (
-        ID["SYSTEM_TIME"], ID["BATTERY_STATUS"], ID["OBSTACLE_DISTANCE"], ID["POSITION_TARGET_LOCAL_NED"]),
+        ID["SYSTEM_TIME"], ID["BATTERY_STATUS"], ID["OBSTACLE_DISTANCE"], ID["POSITION_TARGET_LOCAL_NED"],
+        ID["WIND_COV"]),
 }
 DATA_STREAM_GROUPS[M.MAV_DATA_STREAM_ALL] = tuple(sorted({i for g in DATA_STREAM_GROUPS.values() for i in g}))
 
@@ -168,6 +171,7 @@ class TelemetryFrame:
     sensors: int = 0
     obstacle: Optional[object] = None   # a built OBSTACLE_DISTANCE message or None
     comm_errors: dict = field(default_factory=dict)  # link receive error counters (all links)
+    wind_estimate_ne: Optional[tuple[float, float]] = None   # the onboard wind estimate, m/s
     extras: dict = field(default_factory=dict)
 
     @property
@@ -306,6 +310,17 @@ def _position_target_local_ned(f: TelemetryFrame) -> Optional[tuple]:
     return (f.time_boot_ms, M.MAV_FRAME_LOCAL_NED, mask, x, y, z, vx, vy, vz, 0.0, 0.0, 0.0, yaw, 0.0)
 
 
+def _wind_cov(f: TelemetryFrame) -> Optional[tuple]:
+    """WIND_COV (PX4's wind message): the low-level control's estimate of the air's velocity
+    over ground (north, east; m/s), vertical 0; variances unknown (NaN, as MAVLink says to send
+    for an unknown)."""
+    w = f.wind_estimate_ne
+    if w is None:
+        return None
+    nan = float("nan")
+    return (f.time_usec, float(w[0]), float(w[1]), 0.0, nan, nan, float(f.geo.alt_m), nan, nan)
+
+
 def _gps_global_origin(f: TelemetryFrame) -> tuple:
     o = f.origin
     return (_i32(o.lat_deg * 1e7), _i32(o.lon_deg * 1e7), _i32(o.alt_m * 1000.0), f.time_usec)
@@ -328,6 +343,7 @@ _VALUES: dict[int, Callable[[TelemetryFrame], Optional[tuple]]] = {
     ID["HOME_POSITION"]: _home_position,
     ID["POSITION_TARGET_LOCAL_NED"]: _position_target_local_ned,
     ID["GPS_GLOBAL_ORIGIN"]: _gps_global_origin,
+    ID["WIND_COV"]: _wind_cov,
 }
 FORMATS: dict[int, WireFormat] = {i: WireFormat(M.mavlink_map[i]) for i in _VALUES}
 """Wire format of every message built from a frame (all streamed ones but OBSTACLE_DISTANCE,

@@ -17,7 +17,7 @@ from airship_sitl.environment.shear import CalmAir
 
 
 def _python_step(a: Airship, ref) -> None:
-    alloc = a.controller.update(ref, a.measured(), a.dt_s)
+    alloc = a.controller.update(ref, a.measure(), a.dt_s)
     a._saturated = alloc.saturated
     a.step_open_loop(np.asarray(alloc.u_cmd, dtype=float))
 
