@@ -39,6 +39,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from airship_common.clock import Clock
 from airship_sitl.control.references import (
+    CourseSpeedAltitude,
     HeadingSpeedAltitude,
     Idle,
     PositionTarget,
@@ -49,6 +50,7 @@ from airship_sitl.fc import telemetry as tm
 from airship_sitl.fc.commands import Command, CommandDispatcher, Denied, Reason, unset
 from airship_sitl.fc.extra_messages import MAVLINK_MSG_ID_PROTOCOL_VERSION, MAVLink_protocol_version_message
 from airship_sitl.fc.geo import GeoPoint, LocalFrame
+from airship_sitl.fc.guidance import Goto
 from airship_sitl.fc.home_slot import HomeSlot
 from airship_sitl.fc.mission import (
     GLOBAL_FRAMES,
@@ -154,6 +156,7 @@ class FlightController:
         # ArduPilot keeps home in mission slot 0 and flies from seq 1 (home_slot, docs/mavlink.md).
         home_slot = HomeSlot(lambda: self.home) if config.personality is Personality.ARDUPILOT else None
         self.sequencer = MissionSequencer(first_seq=home_slot.first_flown_seq if home_slot else 0)
+        self._guidance = Goto(airship.limits.yaw_rate_max_radps)
         self.mission = MissionServer(
             self.outbox, self.link_clock.now, self._validation_limits, self._on_mission_commit,
             self._on_mission_set_current, home_slot=home_slot)
@@ -505,25 +508,21 @@ class FlightController:
 
     def _goto(self, target: tuple[float, float, float], speed: float, yaw: Optional[float],
               stop: bool = True, arrive_m: Optional[float] = None) -> Reference:
-        """Guidance to `target` (p_ned m) at `speed` (m/s). Flying through: a heading/speed leg
-        along the bearing until within the arrival radius (default NAV_ACC_RAD). Stopping there:
-        the same leg, slowed by dist / (5 x radius) (an airship brakes by drag only), and within
-        2 x radius the low-level position controller's approach and station keeping. Leg speed is
-        reduced by cos^4 of the heading error, so the hull turns before it accelerates."""
+        """Guidance to `target` (p_ned m) at `speed` (m/s): the vehicle's own path following
+        (fc/guidance.py), on the mission's leg in MISSION (from its previous waypoint, with a
+        fly-by turn toward the next when it flies through), else on the leg from where the
+        vehicle was when it set out for this target."""
         s = self.airship.state
-        dn, de = target[0] - float(s.p_ned_m[0]), target[1] - float(s.p_ned_m[1])
-        dist = math.hypot(dn, de)
+        p = self._p(s)
         acc = self.params["NAV_ACC_RAD"] if arrive_m is None else arrive_m
-        if dist <= (2.0 * acc if stop else acc):
-            return PositionTarget(target, yaw, speed)
-        bearing = math.atan2(de, dn)
-        err = _wrap(bearing - float(s.rpy_rad[2]))
-        # cos^4: a target well off the nose is turned towards at near-zero speed instead of
-        # being orbited at the minimum turn radius (as the low-level position controller does)
-        u = speed * max(0.0, math.cos(err)) ** 4
-        if stop:
-            u *= min(1.0, dist / (5.0 * acc))
-        return HeadingSpeedAltitude(bearing, u, -target[2])
+        leg_from = next_ne = None
+        if self.mode is FlightMode.MISSION:
+            leg_from = self.sequencer.leg_from_ne
+            if not stop:
+                nxt = self.sequencer.next_position(self._seq_ctx(), p)
+                next_ne = None if nxt is None else (nxt[0], nxt[1])
+        return self._guidance.reference(p, s.ground_speed_mps, target, speed, yaw, stop, acc,
+                                        leg_from, next_ne)
 
     def _item_target_ned(self, it: MissionItem, p_now: tuple[float, float, float]) -> tuple[float, float, float]:
         rel = GLOBAL_FRAMES.get(it.frame, True)
@@ -1050,6 +1049,9 @@ class FlightController:
         if isinstance(ref, HeadingSpeedAltitude):
             v = (ref.u_mps * math.cos(ref.psi_rad), ref.u_mps * math.sin(ref.psi_rad), -ref.h_dot_ff_mps)
             return (math.nan, math.nan, -ref.h_up_m), v, ref.psi_rad
+        if isinstance(ref, CourseSpeedAltitude):
+            v = (ref.v_mps * math.cos(ref.chi_rad), ref.v_mps * math.sin(ref.chi_rad), 0.0)
+            return (math.nan, math.nan, -ref.h_up_m), v, None
         return None, None, None
 
     def _telemetry_frame(self, obstacle: bool = True) -> tm.TelemetryFrame:
@@ -1079,6 +1081,7 @@ class FlightController:
             target_ned=tp, target_vel_ned=tv, target_yaw_rad=ty, thrust_fraction=thrust,
             unix_epoch_s=self.cfg.unix_epoch0_s + s.t_s, obstacle=obstacle_msg,
             comm_errors=dict(self.comm_errors),
+            wind_estimate_ne=self.airship.wind_estimate_ne_mps,
         )
 
     def _heartbeat_msg(self):

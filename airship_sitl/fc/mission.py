@@ -43,6 +43,7 @@ from typing import TYPE_CHECKING, Callable, Optional
 
 from pymavlink.dialects.v20 import ardupilotmega as mav
 
+from airship_common import navigation as nav
 from airship_common.mavlink_ids import MAV_CMD_FORMATION_SWITCH
 from airship_sitl.control.references import PositionTarget, Reference
 from airship_sitl.fc.outbox import Outbox
@@ -444,6 +445,8 @@ class MissionSequencer:
         self._target: Optional[tuple[float, float, float]] = None
         self._arrived_t: Optional[float] = None
         self._phase = 0
+        self._leg_from: Optional[tuple[float, float]] = None
+        self._last_target: Optional[tuple[float, float]] = None
         self.events: list[Event] = []
 
     def load(self, items: list[MissionItem]) -> None:
@@ -453,6 +456,7 @@ class MissionSequencer:
         self.current = min(self.first_seq, max(len(items) - 1, 0))
         self.state = mav.MISSION_STATE_NOT_STARTED if self._flyable() else mav.MISSION_STATE_NO_MISSION
         self.speed_mps = None
+        self._last_target = None
         self._reset_item()
         self.events.append(Event("current", self.current))
 
@@ -463,6 +467,13 @@ class MissionSequencer:
         self._target = None
         self._arrived_t = None
         self._phase = 0
+        self._leg_from = None
+
+    @property
+    def leg_from_ne(self) -> Optional[tuple[float, float]]:
+        """Where the current item's leg starts (m, north/east): the previous positional item's
+        target, or the vehicle's position when the mission set out toward it."""
+        return self._leg_from
 
     def set_current(self, seq: int) -> bool:
         if not (self.first_seq <= seq < len(self.items)):
@@ -470,6 +481,7 @@ class MissionSequencer:
         self.current = seq
         if self.state == mav.MISSION_STATE_COMPLETE:
             self.state = mav.MISSION_STATE_PAUSED
+        self._last_target = None   # a jump: the leg starts where the vehicle is
         self._reset_item()
         self.events.append(Event("current", seq))
         return True
@@ -480,6 +492,7 @@ class MissionSequencer:
             return False
         if self.state == mav.MISSION_STATE_COMPLETE:
             self.current = self.first_seq
+            self._last_target = None
             self._reset_item()
             self.speed_mps = None
             self.events.append(Event("current", self.current))
@@ -489,6 +502,7 @@ class MissionSequencer:
     def pause(self) -> None:
         if self.state == mav.MISSION_STATE_ACTIVE:
             self.state = mav.MISSION_STATE_PAUSED
+            self._last_target = None   # resumed, the leg starts where the vehicle is then
             self._reset_item()
 
     @property
@@ -497,6 +511,8 @@ class MissionSequencer:
 
     def _advance(self, t_s: float) -> None:
         self.events.append(Event("reached", self.current))
+        if self._target is not None:
+            self._last_target = (self._target[0], self._target[1])
         self._reset_item()
         if self.current + 1 >= len(self.items):
             self.state = mav.MISSION_STATE_COMPLETE
@@ -544,6 +560,7 @@ class MissionSequencer:
                 self._target = ctx.item_target_ned(it, p)
             if cmd == mav.MAV_CMD_NAV_LAND:
                 self._target = (self._target[0], self._target[1], p[2])  # first go there level
+            self._leg_from = self._last_target if self._last_target is not None else (p[0], p[1])
         tgt = self._target
         yaw = math.radians(it.param4) if cmd == mav.MAV_CMD_NAV_WAYPOINT and it.param4 == it.param4 else None
         dh = math.hypot(tgt[0] - p[0], tgt[1] - p[1])
@@ -568,6 +585,8 @@ class MissionSequencer:
             arrived = dh <= acc and dv <= ctx.alt_rad_m
         else:
             arrived = dh <= acc and dv <= ctx.alt_rad_m
+            if not arrived and cmd == mav.MAV_CMD_NAV_WAYPOINT and dv <= ctx.alt_rad_m:
+                arrived = self._passed(it, tgt, p, ctx)
         if arrived and self._arrived_t is None:
             self._arrived_t = t_s
             if cmd == mav.MAV_CMD_NAV_LOITER_UNLIM:
@@ -586,6 +605,34 @@ class MissionSequencer:
                 self._advance(t_s)
             return PositionTarget(tgt, yaw, speed)
         return ctx.goto(tgt, speed, yaw, self._must_stop(it), acc)
+
+    def _passed(self, it: MissionItem, tgt: tuple[float, float, float], p, ctx: SequencerContext) -> bool:
+        """A waypoint is passed, never orbited (airship_common.navigation.passed): beyond the
+        corner's bisector when the vehicle flies through it to a next positional item, beyond
+        the line through it square to the leg otherwise. No leg (its start on the target): never."""
+        a = self._leg_from
+        if a is None or math.hypot(tgt[0] - a[0], tgt[1] - a[1]) < 1.0:
+            return False
+        chi_in = math.atan2(tgt[1] - a[1], tgt[0] - a[0])
+        chi_out = None
+        nxt = self.next_position(ctx, p)
+        if nxt is not None and not self._must_stop(it) and math.hypot(nxt[0] - tgt[0], nxt[1] - tgt[1]) >= 1.0:
+            chi_out = math.atan2(nxt[1] - tgt[1], nxt[0] - tgt[0])
+        return nav.passed((tgt[0], tgt[1]), chi_in, chi_out, p)
+
+    def next_position(self, ctx: SequencerContext, p) -> Optional[tuple[float, float, float]]:
+        """The target (m, NED) of the first positional item after the current one that has a
+        position of its own (not "here", x = y = 0), None if none follows."""
+        for it in self.items[self.current + 1:]:
+            if it.command in (mav.MAV_CMD_NAV_WAYPOINT, mav.MAV_CMD_NAV_LOITER_UNLIM,
+                              mav.MAV_CMD_NAV_LOITER_TIME, mav.MAV_CMD_NAV_LOITER_TURNS,
+                              mav.MAV_CMD_NAV_LOITER_TO_ALT, mav.MAV_CMD_NAV_LAND):
+                if it.x == 0 and it.y == 0:
+                    return None
+                return ctx.item_target_ned(it, p)
+            if it.command in NAV_CMDS:
+                return None
+        return None
 
     def _must_stop(self, it: MissionItem) -> bool:
         """True unless `it` is a fly-through waypoint followed by another positional item."""
