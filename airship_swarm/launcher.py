@@ -339,6 +339,11 @@ class Swarm:
             argv += ["--clock", "vehicle", "--tick-s", repr(self.quantum_s)]
         if self.part.whole and self.scenario.formation_links_direct and len(self.scenario.airships) > 1:
             argv += ["--peers", str(len(self.scenario.airships) - 1)]
+        params = self.scenario.controller.params_for(a.id)
+        if params:
+            path = self.opts.run_dir / f"controller-{a.id}.yaml"
+            path.write_text(yaml.safe_dump(params, sort_keys=True))
+            argv += ["--params", str(path)]
         return argv
 
     def child_env(self) -> dict[str, str]:

@@ -35,6 +35,7 @@ from airship_common.config import ConfigError, load_yaml_model
 from airship_common.zenoh_config import DEFAULT_LEASE_MS, LEASE_MS_MAX, LEASE_MS_MIN, read_credentials
 from airship_sitl.environment.config import WindConfig
 from airship_sitl.physics.params import AirshipModelCfg
+from airship_swarm.controller_spec import ControllerSpec
 from autopilot.formation import FormationError, FormationMatrix
 from ground_station.mission_files import (
     MAV_CMD_NAV_WAYPOINT,
@@ -490,6 +491,7 @@ class Scenario(_Strict):
     success: SuccessCriteria
     simulation: SimulationSpec = SimulationSpec()
     bus: BusSpec | None = None
+    controller: ControllerSpec = ControllerSpec()
 
     @property
     def lease_ms(self) -> int:
@@ -691,6 +693,7 @@ class Scenario(_Strict):
                             f"lies inside obstacles[{k}]: unreachable",
                         )
                     )
+        issues.extend(self.controller.issues(tuple(ids)))
         if issues:
             raise ConfigIssues(issues)
         return self

@@ -40,226 +40,15 @@ from autopilot.dynamics import altitude as alt
 from autopilot.dynamics import heading as hd
 from autopilot.dynamics import speed as sp
 from autopilot.dynamics.timescales import DEFAULT_SEPARATION, DEFAULT_STEP_RATIO, check_timescales
+from airship_common.navigation import ground_speed_band
+from autopilot import ground_frame as gf
+from autopilot.estimation import CourseTracker, WindEstimator, course_rate_from_yaw_rate
 from autopilot.formation import FormationMatrix, FormationRow
+from autopilot.states import (FormationReferences, LeaderState, Obstacle, OwnState,  # noqa: F401
+                              ParameterError, Target)
 
-
-class ParameterError(ValueError):
-    """A controller parameter is invalid; ``parameter`` names it."""
-
-    def __init__(self, parameter: str, detail: str) -> None:
-        self.parameter = parameter
-        super().__init__(f"{parameter}: {detail}")
-
-
-def _vec(name: str, value: Sequence[float], n: int = 3) -> tuple[float, ...]:
-    try:
-        out = tuple(map(float, value))
-    except (TypeError, ValueError):
-        raise ParameterError(name, f"{value!r} is not a sequence of {n} numbers") from None
-    if len(out) != n or not math.isfinite(sum(out)):
-        raise ParameterError(name, f"{value!r} is not {n} finite numbers")
-    return out
-
-
-def _finite(name: str, value: float) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(name, f"{value!r} is not a number") from None
-    if not math.isfinite(out):
-        raise ParameterError(name, f"{value!r} is not finite")
-    return out
-
-
-@dataclass(frozen=True)
-class OwnState:
-    """The airship's own measured state: position p_ned_m (m, NED), heading psi_rad (rad, clockwise
-    from north), forward speed u_mps (m/s, the quantity the speed reference u_d commands),
-    altitude h_up_m (m, up), and optionally the ground velocity v_ned_mps (m/s, NED).
-
-    With v_ned_mps the follower speed laws subtract the drift v_ned - u (cos psi, sin psi) (wind,
-    sideslip) from what they ask of u, so a formation in wind keeps its distance; without it the
-    drift is taken as zero. airspeed_mps (m/s, magnitude of the air velocity, e.g. MAVLink
-    VFR_HUD.airspeed) with v_ned_mps gives a wind estimate: column and oblique followers then
-    turn without the wind's bias (heading.place_heading_offset)."""
-
-    p_ned_m: tuple[float, float, float]
-    psi_rad: float
-    u_mps: float
-    h_up_m: float
-    v_ned_mps: tuple[float, float, float] | None = None
-    airspeed_mps: float | None = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "p_ned_m", _vec("OwnState.p_ned_m", self.p_ned_m))
-        for name in ("psi_rad", "u_mps", "h_up_m"):
-            object.__setattr__(self, name, _finite(f"OwnState.{name}", getattr(self, name)))
-        if self.v_ned_mps is not None:
-            object.__setattr__(self, "v_ned_mps", _vec("OwnState.v_ned_mps", self.v_ned_mps))
-        if self.airspeed_mps is not None:
-            object.__setattr__(
-                self, "airspeed_mps", _finite("OwnState.airspeed_mps", self.airspeed_mps)
-            )
-
-    def wind_ne_mps(self) -> tuple[float, float] | None:
-        """Horizontal wind estimate (m/s, north, east): v_ned - airspeed (cos psi, sin psi), the
-        air velocity taken along the heading (no sideslip); None without v_ned_mps and
-        airspeed_mps."""
-        if self.v_ned_mps is None or self.airspeed_mps is None:
-            return None
-        return (
-            self.v_ned_mps[0] - self.airspeed_mps * math.cos(self.psi_rad),
-            self.v_ned_mps[1] - self.airspeed_mps * math.sin(self.psi_rad),
-        )
-
-    def drift_ne_mps(self) -> tuple[float, float]:
-        """Horizontal ground velocity not produced by u along the heading (m/s, north, east)."""
-        if self.v_ned_mps is None:
-            return 0.0, 0.0
-        return (
-            self.v_ned_mps[0] - self.u_mps * math.cos(self.psi_rad),
-            self.v_ned_mps[1] - self.u_mps * math.sin(self.psi_rad),
-        )
-
-
-@dataclass(frozen=True)
-class LeaderState:
-    """The leader as the follower knows it: position p_ned_m (m, NED), heading psi_rad (rad),
-    ground velocity v_ned_mps (m/s, NED; its horizontal norm is the leader speed v_j), altitude
-    h_up_m (m, up), and optionally its yaw rate r_radps (rad/s, clockwise positive, e.g. MAVLink
-    ATTITUDE.yawspeed). With r_radps the line formation feeds the leader's turn forward (the
-    outer follower flies faster, the inner one slower); without it the paper's eq. 25 law lags
-    in turns by about asin(r l_d / (K_v v_j)) on the outside."""
-
-    p_ned_m: tuple[float, float, float]
-    psi_rad: float
-    v_ned_mps: tuple[float, float, float]
-    h_up_m: float
-    r_radps: float | None = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "p_ned_m", _vec("LeaderState.p_ned_m", self.p_ned_m))
-        object.__setattr__(self, "v_ned_mps", _vec("LeaderState.v_ned_mps", self.v_ned_mps))
-        for name in ("psi_rad", "h_up_m"):
-            object.__setattr__(self, name, _finite(f"LeaderState.{name}", getattr(self, name)))
-        if self.r_radps is not None:
-            object.__setattr__(self, "r_radps", _finite("LeaderState.r_radps", self.r_radps))
-
-    @property
-    def speed_mps(self) -> float:
-        """Horizontal ground speed (m/s): v_j of eqs. 18 and 25."""
-        return math.hypot(self.v_ned_mps[0], self.v_ned_mps[1])
-
-
-@dataclass(frozen=True)
-class Target:
-    """The lead's target point p_ned_m (m, NED); only its horizontal position is used (the lead's
-    altitude comes from its formation row).
-
-    final: the last target of the mission; the lead slows down and stops the row's distance short
-    of it. For an intermediate waypoint (final = False) it keeps cruising; switching to the next
-    waypoint is the caller's job. speed_mps: optional cap (m/s) below v_cruise_mps, e.g. from a
-    mission speed change."""
-
-    p_ned_m: tuple[float, float, float]
-    final: bool = True
-    speed_mps: float | None = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "p_ned_m", _vec("Target.p_ned_m", self.p_ned_m))
-        if self.speed_mps is not None:
-            v = _finite("Target.speed_mps", self.speed_mps)
-            if v < 0.0:
-                raise ParameterError("Target.speed_mps", f"{v} < 0")
-            object.__setattr__(self, "speed_mps", v)
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """A round obstacle (radius_m, m) given either by its centre p_ned_m (m, NED) or as seen by a
-    sensor: bearing_rad relative to the own heading (rad, clockwise = to the right) and horizontal
-    distance_m (m) to its centre. Use the classmethods ``at`` and ``seen``. closing_mps: how fast
-    its range shrinks (m/s, positive = approaching; autopilot.proximity measures it), None =
-    unknown, taken as static (heading.approach_weight)."""
-
-    radius_m: float
-    p_ned_m: tuple[float, float, float] | None = None
-    bearing_rad: float | None = None
-    distance_m: float | None = None
-    closing_mps: float | None = None
-
-    def __post_init__(self) -> None:
-        r = _finite("Obstacle.radius_m", self.radius_m)
-        if r < 0.0:
-            raise ParameterError("Obstacle.radius_m", f"{r} < 0")
-        object.__setattr__(self, "radius_m", r)
-        by_position = self.p_ned_m is not None
-        by_sensor = self.bearing_rad is not None or self.distance_m is not None
-        if by_position == by_sensor:
-            raise ParameterError("Obstacle", "give either p_ned_m or bearing_rad + distance_m")
-        if by_position:
-            object.__setattr__(self, "p_ned_m", _vec("Obstacle.p_ned_m", self.p_ned_m))  # type: ignore[arg-type]
-        else:
-            if self.bearing_rad is None or self.distance_m is None:
-                raise ParameterError(
-                    "Obstacle", "a sensed obstacle needs both bearing_rad and distance_m"
-                )
-            object.__setattr__(
-                self, "bearing_rad", _finite("Obstacle.bearing_rad", self.bearing_rad)
-            )
-            d = _finite("Obstacle.distance_m", self.distance_m)
-            if d < 0.0:
-                raise ParameterError("Obstacle.distance_m", f"{d} < 0")
-            object.__setattr__(self, "distance_m", d)
-        if self.closing_mps is not None:
-            object.__setattr__(
-                self, "closing_mps", _finite("Obstacle.closing_mps", self.closing_mps)
-            )
-
-    @classmethod
-    def at(cls, p_ned_m: Sequence[float], radius_m: float) -> Obstacle:
-        """Obstacle with its centre at p_ned_m (m, NED)."""
-        return cls(radius_m=radius_m, p_ned_m=tuple(p_ned_m))  # type: ignore[arg-type]
-
-    @classmethod
-    def seen(
-        cls,
-        bearing_rad: float,
-        distance_m: float,
-        radius_m: float,
-        closing_mps: float | None = None,
-    ) -> Obstacle:
-        """Obstacle seen at bearing_rad from the own heading (rad, clockwise) and distance_m (m),
-        closing at closing_mps (m/s) if known."""
-        return cls(
-            radius_m=radius_m,
-            bearing_rad=bearing_rad,
-            distance_m=distance_m,
-            closing_mps=closing_mps,
-        )
-
-    def direction_and_distance(self, own: OwnState) -> tuple[float, float]:
-        """(psi_obs, d_centre): world direction (rad, NED) and horizontal distance (m) to the centre."""
-        if self.p_ned_m is not None:
-            return hd.bearing(own.p_ned_m, self.p_ned_m), hd.horizontal_distance(
-                own.p_ned_m, self.p_ned_m
-            )
-        return hd.wrap(own.psi_rad + self.bearing_rad), self.distance_m  # type: ignore[operator,return-value]
-
-
-@dataclass(frozen=True)
-class FormationReferences:
-    """What the controller asks of the vehicle: heading psi_d_rad (rad, NED), forward speed u_d_mps
-    (m/s), altitude h_d_up_m (m, up), and feed-forward rates r_ff_radps = d psi_d/dt (rad/s,
-    without the noise), u_dot_ff_mps2 = dv/dt (m/s^2), h_dot_ff_mps = d h_d/dt (m/s). Maps 1:1 onto
-    airship_sitl.control.references.HeadingSpeedAltitude."""
-
-    psi_d_rad: float
-    u_d_mps: float
-    h_d_up_m: float
-    r_ff_radps: float
-    h_dot_ff_mps: float
-    u_dot_ff_mps2: float = 0.0
+STEER_FRAMES = ("course", "heading")
+PLACE_REFERENCES = ("formation", "course", "heading")
 
 
 @dataclass(frozen=True)
@@ -334,6 +123,26 @@ class ControllerParams:
         and the margin (m) by which an obstacle must be nearer than the place to be in the way
         (heading.pass_side_weight).
     transit_done_proximity: place_proximity at which a follower has arrived after a switch.
+    steer: "course" (default): the behavioural variable psi of eq. 15 is the ground course chi
+        and the references are turned into a heading and a forward speed with the wind triangle
+        (autopilot.ground_frame, docs/attractor_dynamics.md section 4.3); "heading": the paper's
+        heading, wind left to the feedback.
+    place_reference: what a follower's formation place is laid out on: "formation" (default),
+        the formation's course, the lead's track passed down the leader chain
+        (LeaderState.formation_course_rad; the leader's ground course where it is not given), so
+        the formation over ground has the shape of its matrix in a crosswind and a follower's
+        place does not swing with its leader's corrections; "course", the leader's own ground
+        course; "heading", the leader's heading as in the paper (in a crosswind the formation
+        turns by the crab angle). With steer "heading" only "heading" applies.
+    lambda_path: strength (1/s) of the lead's target attractor when a path follower gives it a
+        course (Target.course_rad); its turns are planned by the path, not limited by lambda_tar.
+    v_a_min_mps: with steer "course", the least airspeed (m/s) along the course: no reference
+        asks an airship to drift with the wind slower than it flies through the air.
+    v_reserve_mps: with steer "course", the lead keeps this much airspeed (m/s) below v_max_mps
+        for its followers to catch up with: its ground speed is lowered where the wind would
+        take it.
+    leader_course_tau_s: time constant (s) of the follower's estimate of its leader's ground
+        course (autopilot.estimation.CourseTracker).
     """
 
     dt_s: float = 0.1
@@ -378,10 +187,21 @@ class ControllerParams:
     pass_side_gain: float = 1.0
     pass_side_full_m: float = 10.0
     transit_done_proximity: float = 0.5
+    steer: str = "course"
+    place_reference: str = "formation"
+    lambda_path: float = 0.25
+    v_a_min_mps: float = 0.5
+    v_reserve_mps: float = 0.6
+    leader_course_tau_s: float = 3.0
 
     def __post_init__(self) -> None:
+        for name, allowed in (("steer", STEER_FRAMES), ("place_reference", PLACE_REFERENCES)):
+            if getattr(self, name) not in allowed:
+                raise ParameterError(name, f"{getattr(self, name)!r} is not one of {allowed}")
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name in ("steer", "place_reference"):
+                continue
             if f.name == "sigma_v_mps" and value is None:
                 continue
             if (
@@ -395,6 +215,8 @@ class ControllerParams:
             for f in fields(self)
             if f.name
             not in (
+                "steer",
+                "place_reference",
                 "v_min_mps",
                 "noise_q_rad2ps",
                 "obstacle_margin_m",
@@ -514,9 +336,17 @@ class FormationController:
     _r_j_radps: float | None = field(default=None, init=False, repr=False)
     _wind_ne_mps: tuple[float, float] | None = field(default=None, init=False, repr=False)
     _in_transit: bool = field(default=False, init=False, repr=False)
+    _wind: WindEstimator = field(default_factory=WindEstimator, init=False, repr=False)
+    _leader_course: CourseTracker = field(default_factory=CourseTracker, init=False, repr=False)
+    _frame_wind_ne_mps: tuple[float, float] | None = field(default=None, init=False, repr=False)
+    _v_lo_mps: float = field(default=0.0, init=False, repr=False)
+    _v_hi_mps: float = field(default=math.inf, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.row.validate(self.airship_id if self.airship_id is not None else -1)
+        self._wind = WindEstimator(self.params.wind_tau_s)
+        self._leader_course = CourseTracker(self.params.leader_course_tau_s)
+        self._v_lo_mps, self._v_hi_mps = self.params.v_min_mps, self.params.v_max_mps
 
     @classmethod
     def for_airship(
@@ -539,6 +369,8 @@ class FormationController:
         row.validate(self.airship_id if self.airship_id is not None else -1)
         if row != self.row:
             self._in_transit = not row.is_lead
+        if row.leader_id != self.row.leader_id:
+            self._leader_course.reset()   # another airship's course
         self.row = row
 
     @property
@@ -553,6 +385,14 @@ class FormationController:
         self._r_j_radps = None
         self._wind_ne_mps = None
         self._in_transit = False
+        self._wind.reset()
+        self._leader_course.reset()
+
+    @property
+    def wind_ne_mps(self) -> tuple[float, float] | None:
+        """The wind estimate in use (m/s, north/east): the vehicle's (OwnState.vehicle_wind_ne_mps), or
+        the controller's own (autopilot.estimation, eq. 11); None before either came."""
+        return self._wind_ne_mps
 
     def step(
         self,
@@ -582,10 +422,76 @@ class FormationController:
                 "a follower is given a Target; it needs its leader's LeaderState (or None)"
             )
         p = self.params
+        self._wind_ne_mps = self._wind.update(dt_s, own.v_ned_mps or (0.0, 0.0, 0.0), own.psi_rad,
+                                              own.airspeed_mps if own.v_ned_mps else None,
+                                              own.r_radps)
+        if own.vehicle_wind_ne_mps is not None:
+            self._wind_ne_mps = own.vehicle_wind_ne_mps   # the vehicle knows its wind better
+        if p.steer == "heading" or own.v_ned_mps is None:
+            self._v_lo_mps, self._v_hi_mps = p.v_min_mps, p.v_max_mps
+            self._frame_wind_ne_mps = self._wind_ne_mps
+            return self._step_dynamics(dt_s, own, leader_or_target, obstacles, noise)
+        self._frame_wind_ne_mps = None   # over ground the wind is not in the formation terms
+        return self._step_over_ground(dt_s, own, leader_or_target, obstacles, noise)
+
+    def _step_over_ground(
+        self,
+        dt_s: float,
+        own: OwnState,
+        leader_or_target: LeaderOrTarget,
+        obstacles: Sequence[Obstacle],
+        noise: float,
+    ) -> FormationReferences:
+        """steer = "course": the dynamics in course space, references through the wind triangle
+        (autopilot.ground_frame)."""
+        p = self.params
+        w = self._wind_ne_mps
+        chi_state = None if self._state is None else self._state.psi_d_rad
+        own_g = gf.ground_own(own, chi_state)
+        obstacles_g = gf.fixed_obstacles(own, obstacles)
+        target = leader_or_target
+        if (isinstance(target, LeaderState) and p.place_reference == "formation"
+                and target.formation_course_rad is not None):
+            self._leader_course.reset()
+            target = gf.ground_leader(target, target.formation_course_rad,
+                                      target.formation_rate_radps if target.r_radps is not None else None)
+        elif isinstance(target, LeaderState) and p.place_reference != "heading":
+            leader = target
+            rate = None
+            if leader.r_radps is not None:
+                rate = course_rate_from_yaw_rate(leader.r_radps, leader.psi_rad,
+                                                 leader.v_ned_mps[:2], w)
+            chi_j = self._leader_course.update(dt_s, leader.v_ned_mps[:2], leader.psi_rad,
+                                               0.0 if rate is None else rate)
+            target = gf.ground_leader(leader, chi_j,
+                                      None if rate is None else self._leader_course.rate_radps)
+        chi_band = own_g.psi_rad if chi_state is None else chi_state
+        v_a_max = p.v_max_mps - (p.v_reserve_mps if self.row.is_lead else 0.0)
+        w_n, w_e = (0.0, 0.0) if w is None else w
+        self._v_lo_mps, self._v_hi_mps = ground_speed_band(chi_band, w_n, w_e, p.v_a_min_mps,
+                                                           v_a_max)
+        # Ground speeds: what the airspeed band makes good along the course, and no more than
+        # v_max over ground either (the vehicle's forward-speed limit, tailwind or not).
+        self._v_lo_mps = min(max(self._v_lo_mps, p.v_min_mps), p.v_max_mps)
+        self._v_hi_mps = min(self._v_hi_mps, p.v_max_mps)
+        ref = self._step_dynamics(dt_s, own_g, target, obstacles_g, noise)
+        return gf.air_references(ref, w, p.v_a_min_mps, p.v_max_mps, p.v_max_mps, p.r_max_radps)
+
+    def _step_dynamics(
+        self,
+        dt_s: float,
+        own: OwnState,
+        leader_or_target: LeaderOrTarget,
+        obstacles: Sequence[Obstacle],
+        noise: float,
+    ) -> FormationReferences:
+        """One step of the attractor dynamics in the frame own and leader_or_target are given
+        in (heading, or course space), speeds clipped to [_v_lo_mps, _v_hi_mps]."""
+        p = self.params
+        v_lo, v_hi = self._v_lo_mps, self._v_hi_mps
         if self._state is None:
-            self._state = ControllerState(
-                own.psi_rad, sp.clip_speed(own.u_mps, p.v_min_mps, p.v_max_mps), own.h_up_m
-            )
+            self._state = ControllerState(own.psi_rad, sp.clip_speed(own.u_mps, v_lo, v_hi),
+                                          own.h_up_m)
         s = self._state
         if isinstance(leader_or_target, LeaderState) and leader_or_target.r_radps is not None:
             r_meas = leader_or_target.r_radps
@@ -596,13 +502,6 @@ class FormationController:
                 self._r_j_radps += a * (r_meas - self._r_j_radps)
         else:
             self._r_j_radps = None
-        w_now = own.wind_ne_mps()
-        if w_now is None or self._wind_ne_mps is None:
-            self._wind_ne_mps = w_now
-        else:
-            a = -math.expm1(-dt_s / p.wind_tau_s)
-            w = self._wind_ne_mps
-            self._wind_ne_mps = (w[0] + a * (w_now[0] - w[0]), w[1] + a * (w_now[1] - w[1]))
 
         repellers, sides = self._repellers(
             own, leader_or_target, obstacles, self._transit(own, leader_or_target)
@@ -638,7 +537,7 @@ class FormationController:
                 ),
             )
             s.psi_d_rad = hd.wrap(s.psi_d_rad + h * r_ff)
-            s.v_mps = sp.clip_speed(s.v_mps + h * v_dot, p.v_min_mps, p.v_max_mps)
+            s.v_mps = sp.clip_speed(s.v_mps + h * v_dot, v_lo, v_hi)
             s.h_d_up_m += h * h_dot
         if noise != 0.0 and p.noise_q_rad2ps > 0.0:
             s.psi_d_rad = hd.wrap(
@@ -742,16 +641,23 @@ class FormationController:
     def _goal(self, own: OwnState, leader_or_target: LeaderOrTarget, s: ControllerState) -> _Goal:
         p, row = self.params, self.row
         if isinstance(leader_or_target, Target):
-            psi_tar = hd.bearing(own.p_ned_m, leader_or_target.p_ned_m)
-            d_tar = hd.horizontal_distance(own.p_ned_m, leader_or_target.p_ned_m)
             target = leader_or_target
+            d_tar = hd.horizontal_distance(own.p_ned_m, target.p_ned_m)
             v_top = (
                 p.v_cruise_mps
                 if target.speed_mps is None
                 else min(p.v_cruise_mps, target.speed_mps)
             )
+            v_top = min(v_top, self._v_hi_mps)
             v_tar = sp.target_speed(d_tar, row.l_d_m, p.t2c_tar_s, v_top) if target.final else v_top
-            return _Goal(hd.f_tar(s.psi_d_rad, psi_tar, p.lambda_tar), v_tar, p.c_v_tar, row.dh_m)
+            if target.course_rad is None:
+                psi_tar = hd.bearing(own.p_ned_m, target.p_ned_m)
+                rate = hd.f_tar(s.psi_d_rad, psi_tar, p.lambda_tar)
+            else:
+                # A path follower's course: the fixed point moves along the path at its rate.
+                rate = hd.f_tar(s.psi_d_rad, target.course_rad, p.lambda_path)
+                rate += target.course_rate_radps
+            return _Goal(rate, v_tar, p.c_v_tar, row.dh_m)
         if isinstance(leader_or_target, LeaderState):
             leader = leader_or_target
             gamma = hd.bearing(own.p_ned_m, leader.p_ned_m)
@@ -778,7 +684,7 @@ class FormationController:
                     r_j,
                     row.l_d_m,
                     row.dgamma_d_rad,
-                    self._wind_ne_mps,
+                    self._frame_wind_ne_mps,
                 )
                 k_gamma = hd.bearing_stiffness(p.bearing_gain, row.l_d_m, p.bearing_ref_m)
                 gamma_a = hd.stiffened_bearing(
@@ -817,7 +723,7 @@ class FormationController:
                     p.t2c_form_s,
                     w_n * math.cos(gamma) + w_e * math.sin(gamma),
                 )
-            v_form = sp.clip_speed(v_form, p.v_min_mps, p.v_max_mps)
+            v_form = sp.clip_speed(v_form, self._v_lo_mps, self._v_hi_mps)
             return _Goal(
                 rate, v_form, p.c_v_form, alt.follower_altitude_attractor(leader.h_up_m, row.dh_m)
             )

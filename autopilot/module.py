@@ -50,7 +50,10 @@ from airship_common.mavlink_ids import MAV_CMD_FORMATION_SWITCH
 from autopilot.controller import (ControllerParams, FormationController, LeaderState, Obstacle,
                                   OwnState, Target)
 from autopilot.proximity import ContactTracker
+from airship_common.navigation import ground_speed_band
 from autopilot.formation_set import FormationSet, FormationSetError, ack_payload, upload_id_of
+from autopilot.lead_route import Hold, LeadNavigator, RoutePoint, route_points
+from autopilot.turn_plan import TurnLimits
 from autopilot.transport import FormationTransport
 from autopilot.vehicle import Kinematics, KinematicsDecoder, VehicleLink
 
@@ -132,6 +135,8 @@ class FormationModule:
         self._awaited_t: Optional[float] = None   # the tick whose leader sample read_inputs waited for
         self._published_t: Optional[float] = None  # the tick whose own sample went out
         self._pending_reached: list[int] = []
+        self._nav: Optional[LeadNavigator] = None
+        self._nav_mission = None
         self._texts: list[tuple[int, str]] = []
         self._last_status_t = -math.inf
 
@@ -312,7 +317,7 @@ class FormationModule:
             # module integrated before (it may have joined at any tick) must not shape the flight.
             self.controller.reset()
         own = OwnState(own_k.p_ned_m, own_k.psi_rad, own_k.u_mps, own_k.h_up_m, own_k.v_ned_mps,
-                       v.airspeed_mps)
+                       v.airspeed_mps, own_k.r_radps, v.wind_ne_mps)
         leader_k = None
         if not is_lead and self._leader_rx_t is not None:
             leader_k = self._peers[self.status.leader_id].decoder.kinematics(v.frame_origin)
@@ -365,13 +370,65 @@ class FormationModule:
                 self.transport.announce_switch(index, seq_out, stamp_of(t_s))
                 self._on_switch(index, seq_out)
         self._pending_reached = still if v.mission.count else []
-        target = self._current_target()
-        if target is None:
+        if self.cfg.params.steer == "heading":
+            target = self._current_target()   # the paper's lead: the bearing to the waypoint
+            if target is None:
+                return
+            p_ned, final, speed = target
+            refs = self.controller.step(dt, own, Target(p_ned, final=final, speed_mps=speed),
+                                        obstacles, self._noise())
+            self._send(t_s, refs)
             return
-        p_ned, final, speed = target
-        refs = self.controller.step(dt, own, Target(p_ned, final=final, speed_mps=speed), obstacles,
-                                    self._noise())
+        cmd = self._lead_command(own)
+        if cmd is None:
+            return
+        if isinstance(cmd, Hold):
+            self.vehicle.send_hold(t_s, cmd.p_ned_m, None)
+            self.status.setpoints_sent += 1
+            return
+        refs = self.controller.step(dt, own, cmd, obstacles, self._noise())
         self._send(t_s, refs)
+
+    def _lead_command(self, own: OwnState) -> Optional[Target | Hold]:
+        """The lead's route (autopilot.lead_route) toward the vehicle's current item."""
+        v = self.vehicle
+        mc, m, origin = v.mission_current, v.mission, v.frame_origin
+        if mc is None or not m.complete or origin is None or self.fset is None:
+            return None
+        if self._nav is None or self._nav_mission is not m:
+            self._nav_mission = m
+            self._nav = LeadNavigator(self._route_points(), self.controller.row.d_stop_m,
+                                      limits=TurnLimits(v_a_max_mps=self.cfg.params.v_max_mps,
+                                                        r_max_radps=self.cfg.params.r_max_radps))
+        if not self._nav.points:
+            return None
+        p = self.cfg.params
+        w = self.controller.wind_ne_mps or (0.0, 0.0)
+
+        def leg_speed(chi: float) -> float:
+            _lo, hi = ground_speed_band(chi, w[0], w[1], p.v_a_min_mps, p.v_max_mps - p.v_reserve_mps)
+            return min(p.v_cruise_mps, hi)
+
+        active = self.fset.matrices[self.active_index]
+        v_ned = own.v_ned_mps or (0.0, 0.0, 0.0)
+        return self._nav.command(int(mc.seq), own.p_ned_m, math.hypot(v_ned[0], v_ned[1]), leg_speed,
+                                 active, self.fset.matrices, math.hypot(w[0], w[1]))
+
+    def _route_points(self) -> tuple[RoutePoint, ...]:
+        """The downloaded mission's nav waypoints (ArduPilot's seq 0, home, is not flown)."""
+        v = self.vehicle
+        origin = v.frame_origin
+        hb = v.heartbeat
+        ardupilot = hb is not None and int(hb.autopilot) == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
+
+        def to_ned(it):
+            if it.frame not in GLOBAL_FRAMES or (ardupilot and it.seq == 0):
+                return None
+            alt = it.z if it.frame in (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT) else origin.alt_m + it.z
+            return origin.to_ned(it.x * 1e-7, it.y * 1e-7, alt)
+
+        return route_points(v.mission.items, NAV_COMMANDS, to_ned, mav.MAV_CMD_DO_CHANGE_SPEED,
+                            MAV_CMD_FORMATION_SWITCH)
 
     def _current_target(self) -> Optional[tuple[tuple[float, float, float], bool, Optional[float]]]:
         v = self.vehicle

@@ -40,6 +40,7 @@ COMPANION_STREAMS_US = {
     mav.MAVLINK_MSG_ID_SYS_STATUS: -1,
     mav.MAVLINK_MSG_ID_BATTERY_STATUS: -1,
     mav.MAVLINK_MSG_ID_VFR_HUD: 100_000,      # airspeed: the controller's wind estimate
+    mav.MAVLINK_MSG_ID_WIND_COV: 100_000,     # the vehicle's own wind estimate, where it has one
     mav.MAVLINK_MSG_ID_SYSTEM_TIME: -1,
     mav.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: -1,
 }
@@ -168,6 +169,8 @@ class VehicleLink:
         """Frames refused on a datagram link (bad CRC or signature)."""
         self.own = KinematicsDecoder()
         self.airspeed_mps: Optional[float] = None
+        self.wind_ne_mps: Optional[tuple[float, float]] = None
+        """The vehicle's own wind estimate (WIND_COV wind_x, wind_y: m/s north/east)."""
         self.origin: Optional[Origin] = None
         self.home: Optional[Origin] = None
         self.heartbeat = None
@@ -240,6 +243,9 @@ class VehicleLink:
                 self.latest_frames[t] = bytes(msg.get_msgbuf())
         elif t == "VFR_HUD":
             self.airspeed_mps = float(msg.airspeed)
+        elif t == "WIND_COV":
+            w = (float(msg.wind_x), float(msg.wind_y))
+            self.wind_ne_mps = w if all(math.isfinite(v) and abs(v) < 100.0 for v in w) else None
         elif t == "HEARTBEAT" and msg.get_srcComponent() == FC_COMPONENT_ID:
             self.heartbeat = msg
         elif t == "GPS_GLOBAL_ORIGIN":
@@ -363,11 +369,14 @@ class VehicleLink:
             0.0, 0.0, -h_up_m, u_mps * math.cos(psi_rad), u_mps * math.sin(psi_rad), -h_dot_ff_mps,
             0.0, 0.0, 0.0, psi_rad, r_ff_radps)
 
-    def send_hold(self, t_s: float, p_ned_m: tuple[float, float, float], psi_rad: float) -> None:
-        """Hold position p_ned_m with heading psi_rad."""
+    def send_hold(self, t_s: float, p_ned_m: tuple[float, float, float], psi_rad: Optional[float]) -> None:
+        """Hold position p_ned_m with heading psi_rad, or (None) with the heading the vehicle's
+        station keeping chooses (into the wind)."""
+        mask = MASK_POS_YAW if psi_rad is not None else MASK_POS_YAW | mav.POSITION_TARGET_TYPEMASK_YAW_IGNORE
         self.conn.mav.set_position_target_local_ned_send(
-            int(t_s * 1000) & 0xFFFFFFFF, self.sysid, FC_COMPONENT_ID, mav.MAV_FRAME_LOCAL_NED, MASK_POS_YAW,
-            p_ned_m[0], p_ned_m[1], p_ned_m[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, psi_rad, 0.0)
+            int(t_s * 1000) & 0xFFFFFFFF, self.sysid, FC_COMPONENT_ID, mav.MAV_FRAME_LOCAL_NED, mask,
+            p_ned_m[0], p_ned_m[1], p_ned_m[2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            0.0 if psi_rad is None else psi_rad, 0.0)
 
     def send_heartbeat(self) -> None:
         """HEARTBEAT as an onboard controller (the 1 Hz one of `service`, or a hello)."""
