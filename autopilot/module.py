@@ -99,6 +99,10 @@ class ModuleStatus:
     leader_wait_timeouts: int = 0     # ticks the leader's sample did not come within leader_wait_s
 
 
+FORMATION_COURSE_NAME = b"FORM_CHI"   # NAMED_VALUE_FLOAT: the formation's course (rad)
+FORMATION_RATE_NAME = b"FORM_RATE"    # and its rate (rad/s)
+
+
 @dataclass
 class _Peer:
     """What the module knows of an airship it may follow."""
@@ -106,6 +110,9 @@ class _Peer:
     decoder: KinematicsDecoder = field(default_factory=KinematicsDecoder)
     rx_t: Optional[float] = None      # sim s of the tick its position last moved on (its clock)
     stamp: int = STAMPLESS            # newest sample stamp taken
+    formation_course_rad: Optional[float] = None   # the formation frame it flies in (its sample)
+    formation_rate_radps: Optional[float] = None
+    formation_t: Optional[float] = None            # sim s of the tick that frame came with
 
 
 class FormationModule:
@@ -208,7 +215,46 @@ class FormationModule:
                     last = peer.decoder.gpi
                     if last is None or msg.time_boot_ms > last.time_boot_ms:
                         peer.rx_t = t_s
+                elif msg.get_type() == "NAMED_VALUE_FLOAT":
+                    self._formation_value(peer, msg, t_s)
+                    continue
                 peer.decoder.feed(msg)
+
+    @staticmethod
+    def _formation_value(peer: _Peer, msg, t_s: float) -> None:
+        """A peer's formation frame (NAMED_VALUE_FLOAT FORM_CHI / FORM_RATE in its sample)."""
+        name = msg.name.encode() if isinstance(msg.name, str) else bytes(msg.name)
+        name = name.rstrip(b"\0")
+        value = float(msg.value)
+        if not math.isfinite(value):
+            return
+        if name == FORMATION_COURSE_NAME and abs(value) <= 4.0 * math.pi:
+            peer.formation_course_rad = value
+            peer.formation_t = t_s
+        elif name == FORMATION_RATE_NAME and abs(value) <= 1.0:
+            peer.formation_rate_radps = value
+
+    def _formation_frame(self, t_s: float) -> bytes:
+        """The formation's course this airship flies in, as NAMED_VALUE_FLOAT frames for its
+        sample: the lead's track (its route), a follower's as its leader passed it on; empty
+        when there is none (docs/attractor_dynamics.md section 4.3)."""
+        course = rate = None
+        if self.controller is not None and self.controller.row.is_lead:
+            if self._nav is not None and self._nav.track_course_rad is not None:
+                course, rate = self._nav.track_course_rad, self._nav.track_rate_radps
+        else:
+            peer = self._peers.get(self.status.leader_id) if self.status.leader_id is not None else None
+            if peer is not None and peer.formation_t is not None and self._formation_fresh(peer, t_s):
+                course, rate = peer.formation_course_rad, peer.formation_rate_radps or 0.0
+        if course is None:
+            return b""
+        mav_ = self.vehicle.conn.mav
+        ms = int(t_s * 1000) & 0xFFFFFFFF
+        return (mav.MAVLink_named_value_float_message(ms, FORMATION_COURSE_NAME, course).pack(mav_)
+                + mav.MAVLink_named_value_float_message(ms, FORMATION_RATE_NAME, rate).pack(mav_))
+
+    def _formation_fresh(self, peer: _Peer, t_s: float) -> bool:
+        return peer.formation_t is not None and t_s - peer.formation_t <= self.cfg.leader_timeout_s
 
     def read_inputs(self, t_s: Optional[float] = None) -> None:
         """Phase 1 of a tick: drain the swarm queues and the vehicle link. ``t_s`` (lockstep:
@@ -275,7 +321,10 @@ class FormationModule:
     def _publish_own(self, t_s: float) -> None:
         """This airship's position sample of the tick at t_s (step 3), once per tick."""
         self._published_t = t_s
-        self.transport.publish_own(self.vehicle.take_position_frames(), stamp_of(t_s))
+        frames = self.vehicle.take_position_frames()
+        if frames:   # (empty: the vehicle said nothing new, and nothing goes out as if it had)
+            frames += self._formation_frame(t_s)
+        self.transport.publish_own(frames, stamp_of(t_s))
 
     def _say(self, severity: int, text: str) -> None:
         """STATUSTEXT to the vehicle, sent in the work phase of the tick (nothing goes to the
@@ -483,8 +532,11 @@ class FormationModule:
                 self.vehicle.statustext(mav.MAV_SEVERITY_INFO, f"leader {self.status.leader_id} back: rejoining")
             self.status.role = "follower"
             self.controller.reset()
+        peer = self._peers[self.status.leader_id]
+        fresh = self._formation_fresh(peer, t_s)
         leader = LeaderState(leader_k.p_ned_m, leader_k.psi_rad, leader_k.v_ned_mps, leader_k.h_up_m,
-                             leader_k.r_radps)
+                             leader_k.r_radps, peer.formation_course_rad if fresh else None,
+                             peer.formation_rate_radps if fresh else None)
         row = self.controller.row
         dn, de = leader.p_ned_m[0] - own.p_ned_m[0], leader.p_ned_m[1] - own.p_ned_m[1]
         self.status.distance_error_m = math.hypot(dn, de) - row.l_d_m
