@@ -338,6 +338,10 @@ class FormationController:
     _in_transit: bool = field(default=False, init=False, repr=False)
     _wind: WindEstimator = field(default_factory=WindEstimator, init=False, repr=False)
     _leader_course: CourseTracker = field(default_factory=CourseTracker, init=False, repr=False)
+    footprint_m: tuple[float, float] = field(default=(0.0, 0.0), init=False)
+    """The lead's formation's reach (m) to its left and right beyond the lead: obstacles are
+    passed on the side that keeps the formation clear (heading.footprint_repeller); set by the
+    caller from the formation flown (turn_plan.formation_offsets)."""
     _frame_wind_ne_mps: tuple[float, float] | None = field(default=None, init=False, repr=False)
     _v_lo_mps: float = field(default=0.0, init=False, repr=False)
     _v_hi_mps: float = field(default=math.inf, init=False, repr=False)
@@ -601,11 +605,19 @@ class FormationController:
             place = (transit[1][0], transit[1][1], 0.0)
             psi_place = hd.bearing(own.p_ned_m, place)
             d_place = hd.horizontal_distance(own.p_ned_m, place)
+        ext_l, ext_r = self.footprint_m if self.row.is_lead else (0.0, 0.0)
         for obstacle in obstacles:
             psi_obs, d_c = obstacle.direction_and_distance(own)
             rep = hd.obstacle_repeller(
                 psi_obs, d_c, obstacle.radius_m, r_eff, p.beta1, p.beta2_m, p.obstacle_range_m
             )
+            if ext_l > 0.0 or ext_r > 0.0:
+                # Only what comes at the formation is widened by it: formation mates flying
+                # alongside (closing slowly) are not.
+                k = hd.approach_weight(obstacle.closing_mps, math.inf, 0.0, p.approach_ignore_mps,
+                                       p.approach_full_mps)
+                rep = hd.footprint_repeller(psi_obs, d_c, obstacle.radius_m, r_eff, k * ext_l,
+                                            k * ext_r, p.beta1, p.beta2_m, p.obstacle_range_m)
             side = None
             if transit is not None:
                 w_side = hd.pass_side_weight(transit[0], rep.d_m, d_c, d_place, p.pass_side_full_m)

@@ -8,14 +8,14 @@ The vehicle sequences the mission (MISSION_CURRENT); the lead's formation module
   (airship_common.navigation: the leg from the previous waypoint, or from where the lead set out,
   with the fly-by arcs at both its ends), and whose speed is the leg's, lowered ahead of a turn
   to the turn's planned speed (autopilot.turn_plan) over `ramp_m`;
-- or, once the lead has come within `hold_radius_m` of its stop point on the last leg (the last
-  waypoint, the lead row's stop distance short of it along the leg), a hold point: the module
-  then has the vehicle hold it against the wind.
+- or, once the lead has come within `hold_radius_m` of its stop point along the last leg (the
+  last waypoint, the lead row's stop distance short of it along the leg), or past it, a hold
+  point: the module then has the vehicle hold it against the wind.
 
-A corner's turn is planned once, when its leg becomes current, with the formations active at the
-corner (the one flown and the one a formation switch right after the waypoint brings), the wind
-estimate of that moment and the leg speeds; it stays fixed until the corner is passed, so the arc
-the lead is on does not move under it. docs/navigation.md section 6.
+A corner's turn is planned while the lead flies the leg toward it, with the formations active at
+the corner (the one flown and the one a formation switch right after the waypoint brings), the
+wind estimate and the leg speeds; from `ramp_m` before its arc it stays fixed until the corner
+is passed, so the arc the lead is on does not move under it. docs/navigation.md section 6.
 """
 
 from __future__ import annotations
@@ -66,6 +66,7 @@ class LeadNavigator:
     _plans: dict[int, TurnPlan] = field(default_factory=dict, init=False)
     _holding: Optional[Hold] = field(default=None, init=False)
     _k: Optional[int] = field(default=None, init=False)
+    _frozen: bool = field(default=False, init=False)
     track_course_rad: Optional[float] = field(default=None, init=False)
     """The track's course (rad) where the lead is (the path's tangent), after `command`; the
     formation's frame, which the lead's module passes down the leader chain."""
@@ -88,13 +89,14 @@ class LeadNavigator:
 
     def command(self, seq: int, p_ned_m: Sequence[float], v_g_mps: float,
                 leg_speed: Callable[[float], float], active: FormationMatrix,
-                formations: Sequence[FormationMatrix], wind_mps: float) -> Optional[Target | Hold]:
+                formations: Sequence[FormationMatrix],
+                wind_ne_mps: Optional[tuple[float, float]]) -> Optional[Target | Hold]:
         """What to fly toward mission item seq (the vehicle's current item) from p_ned_m at
         ground speed v_g_mps; leg_speed(chi): the ground speed (m/s) the lead flies on a leg of
         course chi (its cruise, lowered where the wind leaves too little airspeed);
-        active/formations: the formation flown and the uploaded set; wind_mps: the wind
-        estimate's speed. None when seq is beyond the route (after the last waypoint: the hold,
-        if the lead arrived)."""
+        active/formations: the formation flown and the uploaded set; wind_ne_mps: the wind
+        estimate (m/s, north/east). None when seq is beyond the route (after the last waypoint:
+        the hold, if the lead arrived)."""
         ahead = [i for i, p in enumerate(self.points) if p.seq >= seq]
         if not ahead:
             return self._holding
@@ -104,9 +106,12 @@ class LeadNavigator:
         if self._k != k:
             self._k = k
             self._holding = None
-            self._plan_corner(k, leg_speed, active, formations, wind_mps)
+            self._frozen = False
         if self._holding is not None:
             return self._holding
+        if not self._frozen:
+            self._plans.pop(k, None)
+            self._plan_corner(k, leg_speed, active, formations, wind_ne_mps)
         route = self.route()
         assert route is not None
         leg = route.leg(k)
@@ -126,13 +131,15 @@ class LeadNavigator:
         corner_out = route.corner(k)
         if after is not None and corner_out is not None:
             to_arc = leg.length_m - corner_out.lead_in_m - s
-            ramp = after.speed_mps + max(0.0, to_arc) / self.ramp_m * (speed - after.speed_mps)
+            # Fixed from the ramp on: the arc the lead is about to fly does not move under it.
+            self._frozen = self._frozen or to_arc <= self.ramp_m
+            ramp = after.speed_mps + max(0.0, to_arc) / self.ramp_m * max(0.0, speed - after.speed_mps)
             speed = min(speed, ramp)
-        if last:
-            stop = self._stop_point(leg.course_rad, wp.p_ned_m)
-            if math.hypot(stop[0] - p_ned_m[0], stop[1] - p_ned_m[1]) <= self.hold_radius_m:
-                self._holding = Hold(stop)
-                return self._holding
+        if last and s >= leg.length_m - self.stop_m - self.hold_radius_m:
+            # At (or past) the stop point: hold it; the speed law, which slows with the distance
+            # to the waypoint, would speed up again past it.
+            self._holding = Hold(self._stop_point(leg.course_rad, wp.p_ned_m))
+            return self._holding
         return Target(wp.p_ned_m, final=last, speed_mps=speed, course_rad=cmd.chi_rad,
                       course_rate_radps=cmd.chi_dot_radps)
 
@@ -142,7 +149,8 @@ class LeadNavigator:
                 p_ned_m[1] - self.stop_m * math.sin(chi_rad), p_ned_m[2])
 
     def _plan_corner(self, k: int, leg_speed: Callable[[float], float], active: FormationMatrix,
-                     formations: Sequence[FormationMatrix], wind_mps: float) -> None:
+                     formations: Sequence[FormationMatrix],
+                     wind_ne_mps: Optional[tuple[float, float]]) -> None:
         """Plan the turn at route point k (the current waypoint) unless it is the last."""
         route = self.route()
         assert route is not None
@@ -152,15 +160,17 @@ class LeadNavigator:
         theta = wrap_pi(leg_out.course_rad - leg_in.course_rad)
         after = self.points[k - 1].formation_after
         mats = [active] + ([formations[after]] if after is not None and 0 <= after < len(formations) else [])
+        w = wind_ne_mps or (0.0, 0.0)
         limits = TurnLimits(self.limits.v_a_max_mps, self.limits.v_reserve_mps,
                             self.limits.r_max_radps, self.limits.rate_share, self.limits.inner_ratio,
-                            wind_mps)
+                            math.hypot(w[0], w[1]), w)
         cap = corner_radius_fit(theta, math.inf, leg_in.length_m, leg_out.length_m, self.corner_share)
         v_leg = min(leg_speed(leg_in.course_rad), leg_speed(leg_out.course_rad))
         for m in (self.points[k - 1].speed_mps, self.points[k].speed_mps):
             if m is not None:
                 v_leg = min(v_leg, m)
-        self._plans[k] = plan_turn(theta, formation_offsets(mats), v_leg, limits, cap)
+        self._plans[k] = plan_turn(theta, formation_offsets(mats), v_leg, limits, cap,
+                                   leg_in.course_rad)
 
 
 def route_points(items: dict[int, object], nav_commands: set[int], to_ned: Callable,

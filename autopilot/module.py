@@ -49,11 +49,12 @@ from airship_common.mavframes import decode_frames
 from airship_common.mavlink_ids import MAV_CMD_FORMATION_SWITCH
 from autopilot.controller import (ControllerParams, FormationController, LeaderState, Obstacle,
                                   OwnState, Target)
+from autopilot.dynamics.heading import formation_place
 from autopilot.proximity import ContactTracker
 from airship_common.navigation import ground_speed_band
 from autopilot.formation_set import FormationSet, FormationSetError, ack_payload, upload_id_of
 from autopilot.lead_route import Hold, LeadNavigator, RoutePoint, route_points
-from autopilot.turn_plan import TurnLimits
+from autopilot.turn_plan import TurnLimits, formation_offsets, formation_reach
 from autopilot.transport import FormationTransport
 from autopilot.vehicle import Kinematics, KinematicsDecoder, VehicleLink
 
@@ -67,6 +68,8 @@ GLOBAL_FRAMES = {mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_G
 
 
 REST_SPEED_MPS = 0.3   # below this ground speed a holding follower takes its position as the hold point
+LEADER_STOPPED_MPS = 0.3   # a leader slower than this over ground has stopped: hold the place ...
+LEADER_MOVING_MPS = 0.6    # ... until it moves faster than this again
 
 
 @dataclass(frozen=True)
@@ -143,6 +146,8 @@ class FormationModule:
         self._published_t: Optional[float] = None  # the tick whose own sample went out
         self._pending_reached: list[int] = []
         self._nav: Optional[LeadNavigator] = None
+        self._leader_halted = False
+        self._place_hold: Optional[tuple[float, float, float]] = None
         self._nav_mission = None
         self._texts: list[tuple[int, str]] = []
         self._last_status_t = -math.inf
@@ -401,7 +406,10 @@ class FormationModule:
             ang = own_k.psi_rad + o.bearing_rad
             n = own_k.p_ned_m[0] + o.distance_m * math.cos(ang)
             e = own_k.p_ned_m[1] + o.distance_m * math.sin(ang)
-            if not math.hypot(n - leader_p[0], e - leader_p[1]) < self.cfg.params.r_airship_m * 2.0 + r:
+            # On the leader's hull (the sensor's circle of r_airship_m about its centre, give or
+            # take the sector's width and a metre): the leader. A wider test dropped an obstacle
+            # the leader was passing, and the follower flew into it.
+            if not math.hypot(n - leader_p[0], e - leader_p[1]) < self.cfg.params.r_airship_m + r + 1.0:
                 out.append(ob)
         return out
 
@@ -459,19 +467,19 @@ class FormationModule:
             return min(p.v_cruise_mps, hi)
 
         active = self.fset.matrices[self.active_index]
+        self.controller.footprint_m = formation_reach(formation_offsets([active]), p.r_airship_m)
         v_ned = own.v_ned_mps or (0.0, 0.0, 0.0)
         return self._nav.command(int(mc.seq), own.p_ned_m, math.hypot(v_ned[0], v_ned[1]), leg_speed,
-                                 active, self.fset.matrices, math.hypot(w[0], w[1]))
+                                 active, self.fset.matrices, self.controller.wind_ne_mps)
 
     def _route_points(self) -> tuple[RoutePoint, ...]:
-        """The downloaded mission's nav waypoints (ArduPilot's seq 0, home, is not flown)."""
+        """The downloaded mission's nav waypoints (ArduPilot's home slot is not downloaded:
+        vehicle.MissionCache)."""
         v = self.vehicle
         origin = v.frame_origin
-        hb = v.heartbeat
-        ardupilot = hb is not None and int(hb.autopilot) == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
 
         def to_ned(it):
-            if it.frame not in GLOBAL_FRAMES or (ardupilot and it.seq == 0):
+            if it.frame not in GLOBAL_FRAMES:
                 return None
             alt = it.z if it.frame in (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT) else origin.alt_m + it.z
             return origin.to_ned(it.x * 1e-7, it.y * 1e-7, alt)
@@ -541,10 +549,33 @@ class FormationModule:
         dn, de = leader.p_ned_m[0] - own.p_ned_m[0], leader.p_ned_m[1] - own.p_ned_m[1]
         self.status.distance_error_m = math.hypot(dn, de) - row.l_d_m
         gamma = math.atan2(de, dn)
-        err = (leader.psi_rad - gamma) - row.dgamma_d_rad
+        frame = leader.formation_course_rad if leader.formation_course_rad is not None else leader.psi_rad
+        err = (frame - gamma) - row.dgamma_d_rad
         self.status.bearing_error_deg = math.degrees((err + math.pi) % (2 * math.pi) - math.pi)
+        if self._leader_stopped(leader) and self.cfg.params.steer == "course":
+            # A stopped leader: hold the place it stopped at (against the wind), where the
+            # dynamics, made for a moving formation, would circle it. The place is taken once:
+            # the leader's own station keeping wanders a few metres, the follower's need not.
+            if self._place_hold is None:
+                n, e = formation_place(leader.p_ned_m, frame, row.l_d_m, row.dgamma_d_rad)
+                self._place_hold = (n, e, -(leader.h_up_m + row.dh_m))
+            self.vehicle.send_hold(t_s, self._place_hold, None)
+            self.status.setpoints_sent += 1
+            self.controller.reset()
+            return
+        self._place_hold = None
         refs = self.controller.step(dt, own, leader, obstacles, self._noise())
         self._send(t_s, refs)
+
+    def _leader_stopped(self, leader: LeaderState) -> bool:
+        """The leader has stopped (its ground speed below LEADER_STOPPED_MPS; it moves again above
+        LEADER_MOVING_MPS)."""
+        speed = leader.speed_mps
+        if self._leader_halted:
+            self._leader_halted = speed < LEADER_MOVING_MPS
+        else:
+            self._leader_halted = speed < LEADER_STOPPED_MPS
+        return self._leader_halted
 
     def publish_status(self, t_s: float) -> None:
         """Publish the status now (sim time t_s), e.g. while the clock is held."""

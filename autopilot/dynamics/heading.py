@@ -120,6 +120,41 @@ def obstacle_repeller(
     return Repeller(psi_obs, lam, sigma, d_m)
 
 
+def footprint_repeller(
+    psi_obs: float,
+    d_centre_m: float,
+    r_obstacle_m: float,
+    r_airship_m: float,
+    ext_left_m: float,
+    ext_right_m: float,
+    beta1: float,
+    beta2_m: float,
+    d_max_m: float,
+) -> Repeller:
+    """Repeller of a round obstacle for a lead whose formation reaches ext_left_m to its left and
+    ext_right_m to its right (m, beyond the lead's centre); not in the paper. To pass the
+    obstacle on its left (the obstacle to the lead's right, the formation's right wing between
+    them) the lead's course must keep a_L = asin((R_o + R + ext_right) / d_c) off the obstacle's
+    direction; to pass it on its right, a_R = asin((R_o + R + ext_left) / d_c). The repeller
+    spans [psi_obs - a_L, psi_obs + a_R]:
+
+        psi' = psi_obs + (a_R - a_L) / 2,   sigma' = max(sigma, (a_L + a_R) / 2)
+
+    so the bifurcation sends the lead by the side that keeps its whole formation clear, where
+    the paper's repeller (ext = 0, obstacle_repeller) knows only the lead. Strength and clearance
+    are the lead's own."""
+    rep = obstacle_repeller(psi_obs, d_centre_m, r_obstacle_m, r_airship_m, beta1, beta2_m, d_max_m)
+    if ext_left_m <= 0.0 and ext_right_m <= 0.0:
+        return rep
+
+    def half(ext: float) -> float:
+        return math.asin(min(1.0, (r_obstacle_m + r_airship_m + max(ext, 0.0)) / max(d_centre_m, 1e-9)))
+
+    a_l, a_r = half(ext_right_m), half(ext_left_m)
+    return Repeller(wrap(psi_obs + 0.5 * (a_r - a_l)), rep.lambda_obs, max(rep.sigma, 0.5 * (a_l + a_r)),
+                    rep.d_m)
+
+
 def approach_weight(
     closing_mps: float | None,
     d_m: float,
