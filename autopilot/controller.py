@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, NamedTuple, Union
 
 from autopilot.dynamics import altitude as alt
@@ -42,7 +42,7 @@ from autopilot.dynamics import speed as sp
 from autopilot.dynamics.timescales import DEFAULT_SEPARATION, DEFAULT_STEP_RATIO, check_timescales
 from airship_common.navigation import ground_speed_band
 from autopilot import ground_frame as gf
-from autopilot.estimation import CourseTracker, WindEstimator, course_rate_from_yaw_rate
+from autopilot.estimation import CourseTracker, WindEstimator
 from autopilot.formation import FormationMatrix, FormationRow
 from autopilot.states import (FormationReferences, LeaderState, Obstacle, OwnState,  # noqa: F401
                               ParameterError, Target)
@@ -427,8 +427,7 @@ class FormationController:
             )
         p = self.params
         self._wind_ne_mps = self._wind.update(dt_s, own.v_ned_mps or (0.0, 0.0, 0.0), own.psi_rad,
-                                              own.airspeed_mps if own.v_ned_mps else None,
-                                              own.r_radps)
+                                              own.airspeed_mps if own.v_ned_mps else None)
         if own.vehicle_wind_ne_mps is not None:
             self._wind_ne_mps = own.vehicle_wind_ne_mps   # the vehicle knows its wind better
         if p.steer == "heading" or own.v_ned_mps is None:
@@ -461,14 +460,9 @@ class FormationController:
                                       target.formation_rate_radps if target.r_radps is not None else None)
         elif isinstance(target, LeaderState) and p.place_reference != "heading":
             leader = target
-            rate = None
-            if leader.r_radps is not None:
-                rate = course_rate_from_yaw_rate(leader.r_radps, leader.psi_rad,
-                                                 leader.v_ned_mps[:2], w)
-            chi_j = self._leader_course.update(dt_s, leader.v_ned_mps[:2], leader.psi_rad,
-                                               0.0 if rate is None else rate)
-            target = gf.ground_leader(leader, chi_j,
-                                      None if rate is None else self._leader_course.rate_radps)
+            chi_j = self._leader_course.update(dt_s, leader.v_ned_mps[:2], leader.psi_rad)
+            target = gf.ground_leader(leader, chi_j, None if leader.r_radps is None
+                                      else self._leader_course.rate_radps)
         chi_band = own_g.psi_rad if chi_state is None else chi_state
         v_a_max = p.v_max_mps - (p.v_reserve_mps if self.row.is_lead else 0.0)
         w_n, w_e = (0.0, 0.0) if w is None else w
@@ -478,8 +472,14 @@ class FormationController:
         # v_max over ground either (the vehicle's forward-speed limit, tailwind or not).
         self._v_lo_mps = min(max(self._v_lo_mps, p.v_min_mps), p.v_max_mps)
         self._v_hi_mps = min(self._v_hi_mps, p.v_max_mps)
-        ref = self._step_dynamics(dt_s, own_g, target, obstacles_g, noise)
-        return gf.air_references(ref, w, p.v_a_min_mps, p.v_max_mps, p.v_max_mps, p.r_max_radps)
+        # The leash is on the heading, after the triangle: a course the wind swings (a slow
+        # airship blown off) is no sign that the hull turns slower than the dynamics.
+        ref = self._step_dynamics(dt_s, own_g, target, obstacles_g, noise, leash=False)
+        ref = gf.air_references(ref, w, p.v_a_min_mps, p.v_max_mps, p.v_max_mps, p.r_max_radps)
+        lead_angle = hd.wrap(ref.psi_d_rad - own.psi_rad)
+        if abs(lead_angle) > p.heading_leash_rad:
+            ref = replace(ref, psi_d_rad=hd.wrap(own.psi_rad + math.copysign(p.heading_leash_rad, lead_angle)))
+        return ref
 
     def _step_dynamics(
         self,
@@ -488,9 +488,11 @@ class FormationController:
         leader_or_target: LeaderOrTarget,
         obstacles: Sequence[Obstacle],
         noise: float,
+        leash: bool = True,
     ) -> FormationReferences:
         """One step of the attractor dynamics in the frame own and leader_or_target are given
-        in (heading, or course space), speeds clipped to [_v_lo_mps, _v_hi_mps]."""
+        in (heading, or course space), speeds clipped to [_v_lo_mps, _v_hi_mps]; leash: keep
+        the state within heading_leash_rad of own.psi_rad."""
         p = self.params
         v_lo, v_hi = self._v_lo_mps, self._v_hi_mps
         if self._state is None:
@@ -548,7 +550,7 @@ class FormationController:
                 s.psi_d_rad + hd.noise_increment(float(noise), p.noise_q_rad2ps, dt_s)
             )
         lead_angle = hd.wrap(s.psi_d_rad - own.psi_rad)
-        if abs(lead_angle) > p.heading_leash_rad:
+        if leash and abs(lead_angle) > p.heading_leash_rad:
             s.psi_d_rad = hd.wrap(own.psi_rad + math.copysign(p.heading_leash_rad, lead_angle))
         return FormationReferences(
             psi_d_rad=s.psi_d_rad,

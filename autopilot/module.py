@@ -371,7 +371,7 @@ class FormationModule:
             # module integrated before (it may have joined at any tick) must not shape the flight.
             self.controller.reset()
         own = OwnState(own_k.p_ned_m, own_k.psi_rad, own_k.u_mps, own_k.h_up_m, own_k.v_ned_mps,
-                       v.airspeed_mps, own_k.r_radps, v.wind_ne_mps)
+                       v.airspeed_mps, v.wind_ne_mps)
         leader_k = None
         if not is_lead and self._leader_rx_t is not None:
             leader_k = self._peers[self.status.leader_id].decoder.kinematics(v.frame_origin)

@@ -53,9 +53,7 @@ class OwnState:
     drift is taken as zero. airspeed_mps (m/s, magnitude of the air velocity, e.g. MAVLink
     VFR_HUD.airspeed) with v_ned_mps gives a wind estimate: column and oblique followers then
     turn without the wind's bias (heading.place_heading_offset), and with steer "course" the
-    references are made good over ground. r_radps: the own yaw rate (rad/s, e.g.
-    ATTITUDE.yawspeed), which tells the wind estimate when the hull sideslips in a turn.
-    vehicle_wind_ne_mps: the vehicle's own wind estimate (m/s, north/east, e.g. MAVLink WIND_COV); when
+    references are made good over ground. vehicle_wind_ne_mps: the vehicle's own wind estimate (m/s, north/east, e.g. MAVLink WIND_COV); when
     given it is used instead of the controller's (autopilot.estimation)."""
 
     p_ned_m: tuple[float, float, float]
@@ -64,7 +62,6 @@ class OwnState:
     h_up_m: float
     v_ned_mps: tuple[float, float, float] | None = None
     airspeed_mps: float | None = None
-    r_radps: float | None = None
     vehicle_wind_ne_mps: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
@@ -72,8 +69,6 @@ class OwnState:
         if self.vehicle_wind_ne_mps is not None:
             object.__setattr__(self, "vehicle_wind_ne_mps",
                                _vec("OwnState.vehicle_wind_ne_mps", self.vehicle_wind_ne_mps, 2))
-        if self.r_radps is not None:
-            object.__setattr__(self, "r_radps", _finite("OwnState.r_radps", self.r_radps))
         for name in ("psi_rad", "u_mps", "h_up_m"):
             object.__setattr__(self, name, _finite(f"OwnState.{name}", getattr(self, name)))
         if self.v_ned_mps is not None:

@@ -7,8 +7,9 @@ the vehicle was when the goto began) to its target with a guiding vector field o
 crabs to make the commanded course good (CourseSpeedAltitude). A waypoint flown through is
 turned at on a fly-by arc of `turn_radius` (half the yaw-rate limit at the leg speed), the arc
 ending on the bisector where the sequencer counts the waypoint passed; the next leg starts with
-the arc's second half. Near a target it stops at, the low-level control's approach and station
-keeping take over (PositionTarget).
+the arc's second half. Near a target it stops at (within twice the arrival radius, or past its
+end), the low-level control's approach and station keeping take over (PositionTarget) until the
+target changes.
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ class Goto:
     _from: Optional[tuple[float, float]] = field(default=None, init=False)
     _corner_in: Optional[Corner] = field(default=None, init=False)
     _corner_out: Optional[Corner] = field(default=None, init=False)
+    _arrived: bool = field(default=False, init=False)
 
     def reference(self, p_ned_m: tuple[float, float, float], v_g_mps: float,
                   target: tuple[float, float, float], speed_mps: float, yaw: Optional[float],
@@ -62,12 +64,16 @@ class Goto:
         dist = math.hypot(target[0] - p_ned_m[0], target[1] - p_ned_m[1])
         if target != self._target:
             self._new_leg(p_ned_m, target, speed_mps, leg_from, next_ne, stop)
-        if dist <= (2.0 * arrive_m if stop else arrive_m):
-            return PositionTarget(target, yaw, speed_mps)
         a = self._from if self._from is not None else (p_ned_m[0], p_ned_m[1])
         leg = Leg(a, (target[0], target[1]))
         if leg.length_m < 1.0:
             leg = Leg((p_ned_m[0], p_ned_m[1]), (target[0], target[1]))
+        s_m, _ = leg.along_cross(p_ned_m)
+        # A target to stop at is handed to the station keeping once near it or past it (and stays
+        # so: a vehicle that coasts on is brought back, not sent down the leg's line).
+        self._arrived = self._arrived or (stop and (dist <= 2.0 * arrive_m or s_m >= leg.length_m))
+        if self._arrived or (not stop and dist <= arrive_m):
+            return PositionTarget(target, yaw, speed_mps)
         cmd = leg_command(leg, p_ned_m, v_g_mps, self.gains, self._corner_in, self._corner_out)
         v = speed_mps * (min(1.0, dist / (5.0 * arrive_m)) if stop else 1.0)
         return CourseSpeedAltitude(cmd.chi_rad, v, -target[2], cmd.chi_dot_radps)
@@ -75,6 +81,7 @@ class Goto:
     def _new_leg(self, p_ned_m, target, speed_mps, leg_from, next_ne, stop) -> None:
         prev_target, prev_from, prev_out = self._target, self._from, self._corner_out
         self._target = target
+        self._arrived = False
         self._from = leg_from if leg_from is not None else (p_ned_m[0], p_ned_m[1])
         # Continuing from the waypoint just flown through: the second half of its arc.
         self._corner_in = None

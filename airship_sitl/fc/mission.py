@@ -607,17 +607,17 @@ class MissionSequencer:
         return ctx.goto(tgt, speed, yaw, self._must_stop(it), acc)
 
     def _passed(self, it: MissionItem, tgt: tuple[float, float, float], p, ctx: SequencerContext) -> bool:
-        """A waypoint is passed, never orbited (airship_common.navigation.passed): beyond the
-        corner's bisector when the vehicle flies through it to a next positional item, beyond
-        the line through it square to the leg otherwise. No leg (its start on the target): never."""
+        """A waypoint flown through is passed, never orbited (airship_common.navigation.passed):
+        beyond the corner's bisector toward the next positional item. One the vehicle stops at
+        (the last, or with a hold time) is reached by its acceptance radius only: the station
+        keeping brings the vehicle there, wind or not. No leg (its start on the target): never."""
         a = self._leg_from
-        if a is None or math.hypot(tgt[0] - a[0], tgt[1] - a[1]) < 1.0:
+        nxt = self.next_position(ctx, p)
+        if a is None or nxt is None or self._must_stop(it) or math.hypot(tgt[0] - a[0], tgt[1] - a[1]) < 1.0 \
+                or math.hypot(nxt[0] - tgt[0], nxt[1] - tgt[1]) < 1.0:
             return False
         chi_in = math.atan2(tgt[1] - a[1], tgt[0] - a[0])
-        chi_out = None
-        nxt = self.next_position(ctx, p)
-        if nxt is not None and not self._must_stop(it) and math.hypot(nxt[0] - tgt[0], nxt[1] - tgt[1]) >= 1.0:
-            chi_out = math.atan2(nxt[1] - tgt[1], nxt[0] - tgt[0])
+        chi_out = math.atan2(nxt[1] - tgt[1], nxt[0] - tgt[0])
         return nav.passed((tgt[0], tgt[1]), chi_in, chi_out, p)
 
     def next_position(self, ctx: SequencerContext, p) -> Optional[tuple[float, float, float]]:

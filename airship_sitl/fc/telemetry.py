@@ -310,14 +310,12 @@ def _position_target_local_ned(f: TelemetryFrame) -> Optional[tuple]:
     return (f.time_boot_ms, M.MAV_FRAME_LOCAL_NED, mask, x, y, z, vx, vy, vz, 0.0, 0.0, 0.0, yaw, 0.0)
 
 
-def _wind_cov(f: TelemetryFrame) -> Optional[tuple]:
+def _wind_cov(f: TelemetryFrame) -> tuple:
     """WIND_COV (PX4's wind message): the low-level control's estimate of the air's velocity
-    over ground (north, east; m/s), vertical 0; variances unknown (NaN, as MAVLink says to send
-    for an unknown)."""
-    w = f.wind_estimate_ne
-    if w is None:
-        return None
+    over ground (north, east; m/s), vertical 0; variances unknown, and the wind itself before
+    there is an estimate (NaN, MAVLink's "unknown")."""
     nan = float("nan")
+    w = f.wind_estimate_ne or (nan, nan)
     return (f.time_usec, float(w[0]), float(w[1]), 0.0, nan, nan, float(f.geo.alt_m), nan, nan)
 
 

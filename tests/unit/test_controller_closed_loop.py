@@ -32,7 +32,10 @@ OMEGA_TURN = 0.004  # rad/s: a 625 m radius turn at 2.5 m/s
 @dataclass
 class Unicycle:
     """Point airship: heading, forward speed and altitude track the references with first-order
-    lags plus the feed-forward rates."""
+    lags plus the feed-forward rates. As the vehicle's low-level control does, the forward speed
+    tracked is the ground velocity along the heading (u is the airspeed that gives it in the
+    wind); with report_velocity it reports its ground velocity and airspeed, as a MAVLink vehicle
+    does (GLOBAL_POSITION_INT, VFR_HUD)."""
 
     n: float
     e: float
@@ -49,19 +52,24 @@ class Unicycle:
             0.0,
         )
 
+    def _wind_along(self) -> float:
+        return self.wind_ne[0] * math.cos(self.psi) + self.wind_ne[1] * math.sin(self.psi)
+
     def own(self) -> OwnState:
         return OwnState(
             (self.n, self.e, -self.h),
             self.psi,
-            self.u,
+            self.u + self._wind_along(),
             self.h,
             self.v_ned() if self.report_velocity else None,
+            self.u if self.report_velocity else None,
         )
 
     def follow(self, ref: FormationReferences, dt: float) -> None:
         r = ref.r_ff_radps + wrap(ref.psi_d_rad - self.psi) / TAU_PSI
         self.psi = wrap(self.psi + dt * max(-YAW_RATE_MAX, min(YAW_RATE_MAX, r)))
-        self.u += dt * (min(max(ref.u_d_mps, 0.0), U_MAX) - self.u) / TAU_U
+        u_air = min(max(ref.u_d_mps, 0.0), U_MAX) - self._wind_along()
+        self.u += dt * (min(max(u_air, 0.0), U_MAX) - self.u) / TAU_U
         h_dot = ref.h_dot_ff_mps + (ref.h_d_up_m - self.h) / TAU_H
         self.h += dt * max(-CLIMB_MAX, min(CLIMB_MAX, h_dot))
         self.n += dt * (self.u * math.cos(self.psi) + self.wind_ne[0])
@@ -103,12 +111,16 @@ class ScriptedLeader:
 def formation_errors(
     f: Unicycle, lead: ScriptedLeader, l_d: float, dgamma: float
 ) -> tuple[float, float, float]:
-    """(relative distance error, bearing error in deg, position to the leader's right in m)."""
+    """(relative distance error, bearing error in deg, position to the leader's right in m),
+    the bearing and the side measured against the leader's ground course: the formation's
+    shape over ground (its heading differs from it by the crab angle in a crosswind)."""
     dn, de = lead.n - f.n, lead.e - f.e
     l = math.hypot(dn, de)
     gamma = math.atan2(de, dn)
-    right = -dn * -math.sin(lead.psi) + -de * math.cos(lead.psi)
-    return abs(l - l_d) / l_d, math.degrees(abs(wrap(gamma - lead.psi + dgamma))), right
+    v = lead.state().v_ned_mps
+    chi = math.atan2(v[1], v[0])
+    right = -dn * -math.sin(chi) + -de * math.cos(chi)
+    return abs(l - l_d) / l_d, math.degrees(abs(wrap(gamma - chi + dgamma))), right
 
 
 def fly_follower(
@@ -225,9 +237,10 @@ def test_in_wind_the_follower_keeps_its_place_when_it_reports_its_ground_velocit
 
 
 def test_in_wind_without_its_ground_velocity_the_follower_is_displaced() -> None:
-    """Why OwnState.v_ned_mps matters: a 1.1 m/s wind, u an airspeed."""
+    """Why OwnState.v_ned_mps matters: in a 1.1 m/s wind a follower that cannot tell its ground
+    velocity (no course to steer, no drift to take out) ends outside the 5 % tolerance."""
     worst = fly_follower(0.0, 0.0, wind_ne=(-1.0, 0.5), report_velocity=False)
-    assert worst["dist"] > 0.3
+    assert worst["dist"] > 0.05
 
 
 def test_follower_settles_dh_above_its_leader_with_noise_on() -> None:

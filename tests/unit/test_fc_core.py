@@ -563,7 +563,7 @@ def test_set_home_moves_home_and_rtl_target() -> None:
     v.cmd(400, 1)
     v.cmd(20)
     v.run(0.2)
-    assert v.fc.reference.psi_rad == pytest.approx(math.atan2(50.0, 100.0), abs=0.01)
+    assert v.fc.reference.chi_rad == pytest.approx(math.atan2(50.0, 100.0), abs=0.01)
 
 
 def test_companion_setpoints_steer_mission_mode_while_the_vehicle_sequences() -> None:

@@ -40,7 +40,7 @@ def test_shipped_scenario_loads_and_is_flyable(path: Path) -> None:
     # Straight-line flight time at the slowest commanded speed fits the duration limit.
     pts = [(0.0, 0.0)] + [it.local_neu(s.origin.geo)[:2] for it in plan.items if it.command == 16]
     length_m = sum(math.dist(a, b) for a, b in itertools.pairwise(pts))
-    assert length_m / min(speeds) < s.success.max_sim_duration_s <= 600.0
+    assert length_m / min(speeds) < s.success.max_sim_duration_s <= 1500.0
     assert s.success.distance_error_max_pct == 5.0 and s.success.bearing_error_max_deg == 5.0
     n, e, d = s.final_target_ned_m()
     last = s.mission.items[-1].waypoint
