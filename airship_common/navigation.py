@@ -62,12 +62,12 @@ def wind_triangle(chi_rad: float, v_g_mps: float, w_n_mps: float, w_e_mps: float
                   v_a_min_mps: float = 0.0, v_a_max_mps: float = math.inf) -> AirVector:
     """Heading and airspeed that make good the course chi_rad at ground speed v_g_mps in the
     wind (w_n_mps, w_e_mps) (m/s, the velocity of the air over ground): air velocity
-    a = v_g e(chi) - w (docs/navigation.md eq. 1).
+    a = v_g e(chi) - w (docs/navigation.md nav. 1).
 
     The airship always moves forward through the air along its course: where a's component along
     chi falls below v_a_min_mps (a tailwind as fast as the ground speed asked for), the ground
-    speed is raised until it does not (eq. 2). Where |a| exceeds v_a_max_mps the ground speed is
-    lowered to what v_a_max_mps makes good along chi (eq. 3); where the crosswind alone exceeds
+    speed is raised until it does not (nav. 2). Where |a| exceeds v_a_max_mps the ground speed is
+    lowered to what v_a_max_mps makes good along chi (nav. 3); where the crosswind alone exceeds
     v_a_max_mps, chi cannot be made good and the airship heads square into the cross component
     at v_a_max_mps."""
     return AirVector(*wind_triangle_values(chi_rad, v_g_mps, w_n_mps, w_e_mps, v_a_min_mps,
@@ -104,7 +104,7 @@ def ground_speed_band(chi_rad: float, w_n_mps: float, w_e_mps: float, v_a_min_mp
                       v_a_max_mps: float) -> tuple[float, float]:
     """(v_min, v_max) (m/s): the ground speeds along chi_rad that an airship flying forward
     through the air at an airspeed in [v_a_min_mps, v_a_max_mps] can make good in the wind
-    (w_n_mps, w_e_mps) (docs/navigation.md eq. 4): v_min = w_par + v_a_min,
+    (w_n_mps, w_e_mps) (docs/navigation.md nav. 4): v_min = w_par + v_a_min,
     v_max = w_par + sqrt(v_a_max^2 - w_perp^2); (v_max, v_max) = both w_par when the cross
     component alone exceeds v_a_max (the course cannot be held)."""
     c, s = math.cos(chi_rad), math.sin(chi_rad)
@@ -139,7 +139,7 @@ class Leg:
 
     def along_cross(self, p_ne: tuple[float, ...]) -> tuple[float, float]:
         """(s, e_y) (m): along-track distance from a and cross-track error, positive to the
-        right of the track (docs/navigation.md eq. 5)."""
+        right of the track (docs/navigation.md nav. 5)."""
         chi = self.course_rad
         dn, de = p_ne[0] - self.a_ne[0], p_ne[1] - self.a_ne[1]
         c, s = math.cos(chi), math.sin(chi)
@@ -156,7 +156,7 @@ class CourseCommand:
     """The path follower's output: commanded course chi_rad (rad), its rate along the path
     chi_dot_radps (rad/s, the path's curvature times the ground speed: feed-forward), and the
     cross-track error e_y_m (m, positive right of the path; for an arc, rho - R times the turn
-    direction, positive outside a right turn... see docs/navigation.md eq. 7)."""
+    direction, positive outside a right turn... see docs/navigation.md nav. 7)."""
 
     chi_rad: float
     chi_dot_radps: float
@@ -169,7 +169,7 @@ class CourseCommand:
 def line_course(chi_q_rad: float, e_y_m: float, k_per_m: float, chi_inf_rad: float) -> float:
     """Course (rad) commanded on a straight leg of course chi_q_rad at cross-track error e_y_m
     (m, positive right): chi_q - chi_inf (2/pi) atan(k e_y) (Nelson et al. 2007;
-    docs/navigation.md eq. 6). The vehicle converges to the line from either side, crossing it
+    docs/navigation.md nav. 6). The vehicle converges to the line from either side, crossing it
     at no more than chi_inf."""
     return chi_q_rad - chi_inf_rad * (2.0 / math.pi) * math.atan(k_per_m * e_y_m)
 
@@ -177,7 +177,7 @@ def line_course(chi_q_rad: float, e_y_m: float, k_per_m: float, chi_inf_rad: flo
 def arc_course(centre_ne: tuple[float, float], radius_m: float, direction: int,
                p_ne: tuple[float, ...], k_per_m: float, v_g_mps: float) -> CourseCommand:
     """Course (rad) commanded on a circular arc about centre_ne (m) of radius_m, flown clockwise
-    (direction +1, a right turn) or anticlockwise (-1) (docs/navigation.md eq. 7):
+    (direction +1, a right turn) or anticlockwise (-1) (docs/navigation.md nav. 7):
     chi_c = phi + lam (pi/2 + atan(k (rho - R))), with the arc's course rate lam v_g / R as
     feed-forward (faded out far from the arc, where the field points across it)."""
     dn, de = p_ne[0] - centre_ne[0], p_ne[1] - centre_ne[1]
@@ -216,7 +216,7 @@ class Corner:
 
     @property
     def lead_in_m(self) -> float:
-        """a = R tan(|theta|/2) (m): how far before the waypoint the arc starts (eq. 8)."""
+        """a = R tan(|theta|/2) (m): how far before the waypoint the arc starts (nav. 8)."""
         return self.radius_m * math.tan(0.5 * min(abs(self.theta_rad), math.radians(179.0)))
 
     @property
@@ -245,7 +245,7 @@ def corner_radius_fit(theta_rad: float, radius_m: float, len_in_m: float, len_ou
 
 def passed(wp_ne: tuple[float, float], chi_in_rad: float, chi_out_rad: Optional[float],
            p_ne: tuple[float, ...]) -> bool:
-    """Whether p_ne is beyond waypoint wp_ne (eq. 9): past the corner's bisector when an outgoing
+    """Whether p_ne is beyond waypoint wp_ne (nav. 9): past the corner's bisector when an outgoing
     course chi_out_rad follows, past the line through wp square to the incoming course when it is
     the last (chi_out_rad None), or when the legs reverse (|theta| > 179 deg)."""
     n_n, n_e = math.cos(chi_in_rad), math.sin(chi_in_rad)
@@ -258,7 +258,7 @@ def passed(wp_ne: tuple[float, float], chi_in_rad: float, chi_out_rad: Optional[
 @dataclass(frozen=True)
 class PathGains:
     """Gains of the guiding vector fields: k_line_per_m and chi_inf_rad of the straight legs
-    (eq. 6), k_arc_per_m of the arcs (eq. 7)."""
+    (nav. 6), k_arc_per_m of the arcs (nav. 7)."""
 
     k_line_per_m: float = 0.02
     chi_inf_rad: float = math.radians(60.0)
@@ -268,7 +268,7 @@ class PathGains:
 def leg_command(leg: Leg, p_ne: tuple[float, ...], v_g_mps: float, gains: PathGains,
                 corner_before: Optional[Corner] = None,
                 corner_after: Optional[Corner] = None) -> CourseCommand:
-    """Course command (eq. 10) for a vehicle flying `leg` toward its end, with the fly-by arc of
+    """Course command (nav. 10) for a vehicle flying `leg` toward its end, with the fly-by arc of
     the corner at the leg's start (corner_before: the vehicle has passed that waypoint and may
     still be on the arc's second half) and of the corner at its end (corner_after: the arc's
     first half, up to the bisector). Which element flies is chosen by the along-track distance:
@@ -321,5 +321,5 @@ class Route:
         return leg_command(self.leg(k), p_ne, v_g_mps, gains, self.corner(k - 1), self.corner(k))
 
     def passed(self, k: int, p_ne: tuple[float, ...]) -> bool:
-        """Whether p_ne is beyond points[k] (eq. 9)."""
+        """Whether p_ne is beyond points[k] (nav. 9)."""
         return passed(self.points_ne[k], self.leg(k).course_rad, self.course_out(k), p_ne)

@@ -97,10 +97,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _load(path: str):
     try:
-        return load_scenario(path)
+        sc = load_scenario(path)
     except (ScenarioError, ConfigError) as exc:
         print(f"airship-swarm: {exc}", file=sys.stderr)
         sys.exit(2)
+    for line in sc.warnings:   # what the formation will fly differently (airship_swarm.feasibility)
+        print(f"airship-swarm: {line}", file=sys.stderr)
+    return sc
 
 
 def _host_known(sc, a) -> bool:

@@ -35,9 +35,11 @@ from airship_common.config import ConfigError, load_yaml_model
 from airship_common.zenoh_config import DEFAULT_LEASE_MS, LEASE_MS_MAX, LEASE_MS_MIN, read_credentials
 from airship_sitl.environment.config import WindConfig
 from airship_sitl.physics.params import AirshipModelCfg
+from airship_swarm import feasibility
 from airship_swarm.controller_spec import ControllerSpec
 from autopilot.formation import FormationError, FormationMatrix
 from ground_station.mission_files import (
+    format_loc,
     MAV_CMD_NAV_WAYPOINT,
     ConfigFileError,
     ConfigIssues,
@@ -543,6 +545,7 @@ class Scenario(_Strict):
         raise KeyError(f"no host {name!r} in bus.hosts (hosts: {known})")
 
     _source: Path | None = PrivateAttr(default=None)
+    _warnings: tuple[tuple[Loc, str], ...] = PrivateAttr(default=())
 
     @model_validator(mode="before")
     @classmethod
@@ -696,9 +699,29 @@ class Scenario(_Strict):
         issues.extend(self.controller.issues(tuple(ids)))
         if issues:
             raise ConfigIssues(issues)
+        findings = feasibility.check(self)
+        errors = [(f.loc, f.message) for f in findings if f.error]
+        if errors:
+            raise ConfigIssues(errors)
+        self._warnings = tuple((f.loc, f.message) for f in findings if not f.error)
         return self
 
     # --- views ----------------------------------------------------------------------------------
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """What the feasibility check (airship_swarm.feasibility) warns about, one line each,
+        `<file>: <key>: warning: <message>`."""
+        src = str(self._source) if self._source is not None else self.name
+        return tuple(f"{src}: {format_loc(loc)}: warning: {msg}" for loc, msg in self._warnings)
+
+    @property
+    def formation_altitude_agl_m(self) -> float:
+        """Height above ground (m) of the formation: the lead row's dh_m of the initial formation
+        (the lead's formation altitude above the origin) plus origin.agl_m."""
+        formation = self.formations[self.initial_formation_index]
+        lead_row = next(r for r in formation.rows if r.leader == 0)
+        return self.origin.agl_m + lead_row.dh_m
 
     @property
     def source(self) -> Path | None:

@@ -5,12 +5,12 @@ Inputs are only what a vehicle sends over MAVLink (GLOBAL_POSITION_INT ground ve
 ATTITUDE yaw and yaw rate, VFR_HUD airspeed); the simulator's true wind never reaches the module.
 docs/navigation.md section 5 gives the estimator's errors as measured.
 
-Wind (eq. 11): w = v_g - V_a e(psi), low-passed with time constant tau_w. It takes the air
+Wind (nav. 11): w = v_g - V_a e(psi), low-passed with time constant tau_w. It takes the air
 velocity along the heading, so a sideslip beta puts an error of about V_a beta across the hull,
 and gusts faster than tau_w are left to the feedback. A vehicle that reports its own estimate
 (WIND_COV, from its model-based observer) is believed instead (FormationController).
 
-Leader course (eq. 12): a second-order tracker of chi_j = atan2(v_j), critically damped with
+Leader course (nav. 12): a second-order tracker of chi_j = atan2(v_j), critically damped with
 time constant tau_chi: turbulence (the leader's ground velocity jitters by a few degrees) is
 filtered, a steady turn is tracked without lag. Below `slow_mps` of ground speed the course
 means nothing and the estimate moves to the leader's heading.
@@ -27,7 +27,7 @@ from airship_common.navigation import wrap_pi
 
 @dataclass
 class WindEstimator:
-    """Low-passed wind estimate (m/s, north/east): eq. 11."""
+    """Low-passed wind estimate (m/s, north/east): nav. 11."""
 
     tau_s: float = 10.0
     w_ne_mps: Optional[tuple[float, float]] = field(default=None, init=False)
@@ -54,7 +54,7 @@ class WindEstimator:
 
 @dataclass
 class CourseTracker:
-    """The leader's ground course (rad) and its rate (rad/s), eq. 12: a second-order
+    """The leader's ground course (rad) and its rate (rad/s), nav. 12: a second-order
     (alpha-beta) tracker of the measured course, critically damped at 1/tau_s, so a steady turn
     is followed without lag and the jitter of gusts and of the leader's corrections is smoothed
     (a prediction from the yaw rate amplified the leader's weave where its ground speed was low

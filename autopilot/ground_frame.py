@@ -48,7 +48,7 @@ def measured_course(own: OwnState, chi_state: Optional[float]) -> float:
 
 def ground_own(own: OwnState, chi_state: Optional[float]) -> OwnState:
     """The own state in course space: heading -> ground course, forward speed -> ground speed
-    (eq. 13). Without a ground velocity the state is returned as it is (no course is known)."""
+    (nav. 13). Without a ground velocity the state is returned as it is (no course is known)."""
     if own.v_ned_mps is None:
         return own
     v = own.v_ned_mps
@@ -82,7 +82,7 @@ def air_references(ref: FormationReferences, w_ne_mps: Optional[tuple[float, flo
                    v_a_min_mps: float, v_a_max_mps: float, u_max_mps: float,
                    r_max_radps: float) -> FormationReferences:
     """Course-space references (psi_d_rad = the course chi_d, u_d_mps = the ground speed v) ->
-    the heading and forward speed that make them good in the wind w_ne_mps (eq. 14), the forward
+    the heading and forward speed that make them good in the wind w_ne_mps (nav. 14), the forward
     speed (over ground, along the heading) within [0, u_max_mps]; the heading rate (within
     +-r_max_radps) and the
     forward acceleration fed forward are the course-space ones carried FF_STEP_S through the

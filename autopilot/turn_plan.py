@@ -3,7 +3,7 @@ from the formation set, the airships' limits and the wind.
 
 A formation turning rigidly with its lead (course rate omega = v / R about a centre R to the
 inside of the lead's track) moves each airship's place at the speed omega rho_k, rho_k the
-place's distance from the centre (docs/navigation.md section 6, eq. 15). In the lead's path frame
+place's distance from the centre (docs/navigation.md section 6, nav. 15). In the lead's path frame
 (x forward, y to the right) a place at (x_k, y_k) has, for a right turn (lam = +1, centre (0, R))
 or a left one (lam = -1, centre (0, -R)),
 
@@ -12,7 +12,7 @@ or a left one (lam = -1, centre (0, -R)),
 The plan keeps every place within what its airship can fly:
 - speed: each place's v rho_k / R within the ground speed its airship makes good, with v_reserve
   of airspeed left to correct errors, in the directions the place moves through the turn in the
-  wind w (eq. 16; without a wind vector, in its worst direction: v_a_max - v_reserve - |w|) (A);
+  wind w (nav. 16; without a wind vector, in its worst direction: v_a_max - v_reserve - |w|) (A);
 - the turn's centre outside the formation: R >= inner_ratio * max_k(lam y_k), so no place turns
   about itself or backs up (B);
 - the turn rate: v / R <= rate_share * r_max, the rest of the yaw-rate authority left to the
@@ -98,7 +98,7 @@ def formation_offsets(matrices: Iterable[FormationMatrix]) -> list[tuple[float, 
 
 
 def _rho_ratio(offsets: list[tuple[float, float]], radius_m: float, lam: int) -> float:
-    """max_k rho_k / R (>= 1 with the lead at the origin, eq. 15)."""
+    """max_k rho_k / R (>= 1 with the lead at the origin, nav. 15)."""
     worst = radius_m
     for x, y in offsets:
         worst = max(worst, math.hypot(x, radius_m - lam * y))
@@ -108,7 +108,7 @@ def _rho_ratio(offsets: list[tuple[float, float]], radius_m: float, lam: int) ->
 def _speed_ratio(offsets: list[tuple[float, float]], radius_m: float, lam: int, theta_rad: float,
                  chi_in_rad: Optional[float], limits: TurnLimits, samples: int = 12) -> float:
     """max over the places and the turn of (place speed) / (the ground speed its airship can make
-    good in the place's direction), for a lead speed of 1 m/s (eq. 16). Without the turn's
+    good in the place's direction), for a lead speed of 1 m/s (nav. 16). Without the turn's
     course or a wind vector, the worst wind direction (v_place_max_mps)."""
     w = limits.wind_ne_mps
     if chi_in_rad is None or w is None:
@@ -135,7 +135,7 @@ def plan_turn(theta_rad: float, offsets: list[tuple[float, float]], v_leg_mps: f
     chi_in_rad flown by a formation whose places are `offsets` (formation_offsets) at leg speed
     v_leg_mps, no larger than radius_cap_m (module docstring). With chi_in_rad and the wind
     vector in `limits`, each place's speed is checked against what its airship makes good in the
-    directions it flies through the turn (eq. 16); otherwise against the worst direction."""
+    directions it flies through the turn (nav. 16); otherwise against the worst direction."""
     lam = 1 if theta_rad >= 0.0 else -1
     if abs(theta_rad) < 1e-3:
         return TurnPlan(math.inf, v_leg_mps, True, "straight", v_leg_mps)

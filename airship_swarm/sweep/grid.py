@@ -53,11 +53,8 @@ class RunPlan:
 
 
 def formation_altitude_agl_m(scenario: Scenario) -> float:
-    """Height above ground (m) of the formation: the lead row's dh_m of the initial formation
-    (the lead's formation altitude above the origin) plus origin.agl_m."""
-    formation = scenario.formations[scenario.initial_formation_index]
-    lead_row = next(r for r in formation.rows if r.leader == 0)
-    return scenario.origin.agl_m + lead_row.dh_m
+    """Height above ground (m) of the formation (Scenario.formation_altitude_agl_m)."""
+    return scenario.formation_altitude_agl_m
 
 
 def _unit_shear(wind: WindConfig) -> ShearWind:
