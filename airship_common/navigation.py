@@ -260,9 +260,9 @@ class PathGains:
     """Gains of the guiding vector fields: k_line_per_m and chi_inf_rad of the straight legs
     (nav. 6), k_arc_per_m of the arcs (nav. 7)."""
 
-    k_line_per_m: float = 0.02
+    k_line_per_m: float = 0.05
     chi_inf_rad: float = math.radians(60.0)
-    k_arc_per_m: float = 0.02
+    k_arc_per_m: float = 0.05
 
 
 def leg_command(leg: Leg, p_ne: tuple[float, ...], v_g_mps: float, gains: PathGains,

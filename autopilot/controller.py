@@ -143,6 +143,9 @@ class ControllerParams:
         take it.
     leader_course_tau_s: time constant (s) of the follower's estimate of its leader's ground
         course (autopilot.estimation.CourseTracker).
+    mate_always_m: for the lead, a formation mate (Obstacle.mate) repels fully only within this
+        clearance (m), in place of approach_always_m: keeping its place is the follower's job,
+        and mates abreast at 30 m pushed the lead off its leg.
     """
 
     dt_s: float = 0.1
@@ -193,6 +196,7 @@ class ControllerParams:
     v_a_min_mps: float = 0.5
     v_reserve_mps: float = 0.6
     leader_course_tau_s: float = 3.0
+    mate_always_m: float = 10.0
 
     def __post_init__(self) -> None:
         for name, allowed in (("steer", STEER_FRAMES), ("place_reference", PLACE_REFERENCES)):
@@ -613,13 +617,11 @@ class FormationController:
             rep = hd.obstacle_repeller(
                 psi_obs, d_c, obstacle.radius_m, r_eff, p.beta1, p.beta2_m, p.obstacle_range_m
             )
-            if ext_l > 0.0 or ext_r > 0.0:
-                # Only what comes at the formation is widened by it: formation mates flying
-                # alongside (closing slowly) are not.
-                k = hd.approach_weight(obstacle.closing_mps, math.inf, 0.0, p.approach_ignore_mps,
-                                       p.approach_full_mps)
-                rep = hd.footprint_repeller(psi_obs, d_c, obstacle.radius_m, r_eff, k * ext_l,
-                                            k * ext_r, p.beta1, p.beta2_m, p.obstacle_range_m)
+            if (ext_l > 0.0 or ext_r > 0.0) and not obstacle.mate:
+                k = hd.static_ahead_weight(obstacle.closing_mps, own, psi_obs)
+                if k > 0.0:
+                    rep = hd.footprint_repeller(psi_obs, d_c, obstacle.radius_m, r_eff, k * ext_l,
+                                                k * ext_r, p.beta1, p.beta2_m, p.obstacle_range_m)
             side = None
             if transit is not None:
                 w_side = hd.pass_side_weight(transit[0], rep.d_m, d_c, d_place, p.pass_side_full_m)
@@ -627,7 +629,7 @@ class FormationController:
             w = hd.approach_weight(
                 obstacle.closing_mps,
                 rep.d_m,
-                p.approach_always_m,
+                p.mate_always_m if obstacle.mate else p.approach_always_m,
                 p.approach_ignore_mps,
                 p.approach_full_mps,
             )
@@ -671,6 +673,9 @@ class FormationController:
                 # A path follower's course: the fixed point moves along the path at its rate.
                 rate = hd.f_tar(s.psi_d_rad, target.course_rad, p.lambda_path)
                 rate += target.course_rate_radps
+                # Turn first, then go: far off the path's course the speed goal drops (an
+                # airship setting out across the wind would otherwise fly off sideways).
+                v_tar *= max(0.0, math.cos(hd.wrap(s.psi_d_rad - target.course_rad))) ** 2
             return _Goal(rate, v_tar, p.c_v_tar, row.dh_m)
         if isinstance(leader_or_target, LeaderState):
             leader = leader_or_target

@@ -67,7 +67,7 @@ def fixed_obstacles(own: OwnState, obstacles: Sequence[Obstacle]) -> list[Obstac
         psi_obs, d = ob.direction_and_distance(own)
         p = (own.p_ned_m[0] + d * math.cos(psi_obs), own.p_ned_m[1] + d * math.sin(psi_obs),
              own.p_ned_m[2])
-        out.append(Obstacle(radius_m=ob.radius_m, p_ned_m=p, closing_mps=ob.closing_mps))
+        out.append(Obstacle(radius_m=ob.radius_m, p_ned_m=p, closing_mps=ob.closing_mps, mate=ob.mate))
     return out
 
 

@@ -83,6 +83,11 @@ class LeadNavigator:
             radii[k] = plan.radius_m if math.isfinite(plan.radius_m) else 0.0
         return Route(pts, tuple(radii))
 
+    @property
+    def holding(self) -> bool:
+        """The lead holds its stop point (it arrived)."""
+        return self._holding is not None
+
     def plan(self, k: int) -> Optional[TurnPlan]:
         """The turn planned at route point k (1 = the first waypoint), if any."""
         return self._plans.get(k)

@@ -36,6 +36,7 @@ the flight (it gets the formation set at a tick that depends on wall time) does 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field
@@ -68,6 +69,7 @@ GLOBAL_FRAMES = {mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_G
 
 
 REST_SPEED_MPS = 0.3   # below this ground speed a holding follower takes its position as the hold point
+MATE_RADIUS_M = 15.0       # a sensed obstacle this near a place of the lead's formation is a mate
 LEADER_STOPPED_MPS = 0.3   # a leader slower than this over ground has stopped: hold the place ...
 LEADER_MOVING_MPS = 0.6    # ... until it moves faster than this again
 
@@ -104,6 +106,7 @@ class ModuleStatus:
 
 FORMATION_COURSE_NAME = b"FORM_CHI"   # NAMED_VALUE_FLOAT: the formation's course (rad)
 FORMATION_RATE_NAME = b"FORM_RATE"    # and its rate (rad/s)
+FORMATION_HOLD_NAME = b"FORM_HOLD"    # 1: the formation holds (its lead is not flying its mission)
 
 
 @dataclass
@@ -116,6 +119,7 @@ class _Peer:
     formation_course_rad: Optional[float] = None   # the formation frame it flies in (its sample)
     formation_rate_radps: Optional[float] = None
     formation_t: Optional[float] = None            # sim s of the tick that frame came with
+    formation_hold: bool = False                   # it holds its place: so does its follower
 
 
 class FormationModule:
@@ -147,6 +151,7 @@ class FormationModule:
         self._pending_reached: list[int] = []
         self._nav: Optional[LeadNavigator] = None
         self._leader_halted = False
+        self._lead_holding_course: Optional[float] = None
         self._place_hold: Optional[tuple[float, float, float]] = None
         self._nav_mission = None
         self._texts: list[tuple[int, str]] = []
@@ -236,27 +241,38 @@ class FormationModule:
         if name == FORMATION_COURSE_NAME and abs(value) <= 4.0 * math.pi:
             peer.formation_course_rad = value
             peer.formation_t = t_s
+            peer.formation_hold = False   # (a FORM_HOLD in the same sample sets it again)
         elif name == FORMATION_RATE_NAME and abs(value) <= 1.0:
             peer.formation_rate_radps = value
+        elif name == FORMATION_HOLD_NAME:
+            peer.formation_hold = value > 0.5
 
     def _formation_frame(self, t_s: float) -> bytes:
         """The formation's course this airship flies in, as NAMED_VALUE_FLOAT frames for its
         sample: the lead's track (its route), a follower's as its leader passed it on; empty
         when there is none (docs/attractor_dynamics.md section 4.3)."""
         course = rate = None
+        hold = False
         if self.controller is not None and self.controller.row.is_lead:
-            if self._nav is not None and self._nav.track_course_rad is not None:
+            if self._lead_holding_course is not None:
+                course, rate, hold = self._lead_holding_course, 0.0, True
+            elif self._nav is not None and self._nav.track_course_rad is not None:
                 course, rate = self._nav.track_course_rad, self._nav.track_rate_radps
+                hold = self._nav.holding
         else:
             peer = self._peers.get(self.status.leader_id) if self.status.leader_id is not None else None
             if peer is not None and peer.formation_t is not None and self._formation_fresh(peer, t_s):
                 course, rate = peer.formation_course_rad, peer.formation_rate_radps or 0.0
+                hold = peer.formation_hold
         if course is None:
             return b""
         mav_ = self.vehicle.conn.mav
         ms = int(t_s * 1000) & 0xFFFFFFFF
-        return (mav.MAVLink_named_value_float_message(ms, FORMATION_COURSE_NAME, course).pack(mav_)
-                + mav.MAVLink_named_value_float_message(ms, FORMATION_RATE_NAME, rate).pack(mav_))
+        out = (mav.MAVLink_named_value_float_message(ms, FORMATION_COURSE_NAME, course).pack(mav_)
+               + mav.MAVLink_named_value_float_message(ms, FORMATION_RATE_NAME, rate).pack(mav_))
+        if hold:
+            out += mav.MAVLink_named_value_float_message(ms, FORMATION_HOLD_NAME, 1.0).pack(mav_)
+        return out
 
     def _formation_fresh(self, peer: _Peer, t_s: float) -> bool:
         return peer.formation_t is not None and t_s - peer.formation_t <= self.cfg.leader_timeout_s
@@ -427,6 +443,16 @@ class FormationModule:
                 self.transport.announce_switch(index, seq_out, stamp_of(t_s))
                 self._on_switch(index, seq_out)
         self._pending_reached = still if v.mission.count else []
+        mc = v.mission_current
+        state = getattr(mc, "mission_state", None) if mc is not None else None
+        if state in (mav.MISSION_STATE_NOT_STARTED, mav.MISSION_STATE_PAUSED):
+            # The vehicle does not fly the mission (HOLD before the start, or paused): nothing
+            # to steer, and the dynamics start afresh from the measured state when it does. The
+            # formation holds too, laid out toward the first waypoint.
+            self.controller.reset()
+            self._lead_holding_course = self._course_to_next_waypoint(own)
+            return
+        self._lead_holding_course = None
         if self.cfg.params.steer == "heading":
             target = self._current_target()   # the paper's lead: the bearing to the waypoint
             if target is None:
@@ -439,12 +465,24 @@ class FormationModule:
         cmd = self._lead_command(own)
         if cmd is None:
             return
+        obstacles = self._mark_mates(own, obstacles)
         if isinstance(cmd, Hold):
             self.vehicle.send_hold(t_s, cmd.p_ned_m, None)
             self.status.setpoints_sent += 1
             return
         refs = self.controller.step(dt, own, cmd, obstacles, self._noise())
         self._send(t_s, refs)
+
+    def _course_to_next_waypoint(self, own: OwnState) -> Optional[float]:
+        """The bearing (rad) from the lead to the first waypoint it has still to fly, the
+        formation's frame while it holds; its heading when it knows no mission yet."""
+        pts = self._route_points() if self.vehicle.mission.complete and self.vehicle.frame_origin else ()
+        mc = self.vehicle.mission_current
+        ahead = [p for p in pts if mc is None or p.seq >= mc.seq]
+        if not ahead:
+            return own.psi_rad
+        p = ahead[0].p_ned_m
+        return math.atan2(p[1] - own.p_ned_m[1], p[0] - own.p_ned_m[0])
 
     def _lead_command(self, own: OwnState) -> Optional[Target | Hold]:
         """The lead's route (autopilot.lead_route) toward the vehicle's current item."""
@@ -471,6 +509,27 @@ class FormationModule:
         v_ned = own.v_ned_mps or (0.0, 0.0, 0.0)
         return self._nav.command(int(mc.seq), own.p_ned_m, math.hypot(v_ned[0], v_ned[1]), leg_speed,
                                  active, self.fset.matrices, self.controller.wind_ne_mps)
+
+    def _mark_mates(self, own: OwnState, obstacles: list[Obstacle]) -> list[Obstacle]:
+        """The lead's sensed obstacles, those within MATE_RADIUS_M of one of its formation's
+        places (laid out on the formation's course) marked as mates (Obstacle.mate)."""
+        if self.fset is None or self.active_index is None:
+            return obstacles
+        frame = self._lead_holding_course
+        if frame is None and self._nav is not None:
+            frame = self._nav.track_course_rad
+        if frame is None:
+            frame = own.psi_rad
+        c, s_ = math.cos(frame), math.sin(frame)
+        places = [(own.p_ned_m[0] + x * c - y * s_, own.p_ned_m[1] + x * s_ + y * c)
+                  for x, y in formation_offsets([self.fset.matrices[self.active_index]])]
+        out = []
+        for ob in obstacles:
+            psi_obs, d = ob.direction_and_distance(own)
+            n, e = own.p_ned_m[0] + d * math.cos(psi_obs), own.p_ned_m[1] + d * math.sin(psi_obs)
+            near = any(math.hypot(n - pn, e - pe) < MATE_RADIUS_M for pn, pe in places)
+            out.append(dataclasses.replace(ob, mate=True) if near else ob)
+        return out
 
     def _route_points(self) -> tuple[RoutePoint, ...]:
         """The downloaded mission's nav waypoints (ArduPilot's home slot is not downloaded:
@@ -552,7 +611,7 @@ class FormationModule:
         frame = leader.formation_course_rad if leader.formation_course_rad is not None else leader.psi_rad
         err = (frame - gamma) - row.dgamma_d_rad
         self.status.bearing_error_deg = math.degrees((err + math.pi) % (2 * math.pi) - math.pi)
-        if self._leader_stopped(leader) and self.cfg.params.steer == "course":
+        if (peer.formation_hold and fresh or self._leader_stopped(leader)) and self.cfg.params.steer == "course":
             # A stopped leader: hold the place it stopped at (against the wind), where the
             # dynamics, made for a moving formation, would circle it. The place is taken once:
             # the leader's own station keeping wanders a few metres, the follower's need not.

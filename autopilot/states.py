@@ -176,13 +176,15 @@ class Obstacle:
     sensor: bearing_rad relative to the own heading (rad, clockwise = to the right) and horizontal
     distance_m (m) to its centre. Use the classmethods ``at`` and ``seen``. closing_mps: how fast
     its range shrinks (m/s, positive = approaching; autopilot.proximity measures it), None =
-    unknown, taken as static (heading.approach_weight)."""
+    unknown, taken as static (heading.approach_weight). mate: it is (near) a place of the lead's
+    own formation: avoided, but not widened by the formation's reach (footprint_repeller)."""
 
     radius_m: float
     p_ned_m: tuple[float, float, float] | None = None
     bearing_rad: float | None = None
     distance_m: float | None = None
     closing_mps: float | None = None
+    mate: bool = False
 
     def __post_init__(self) -> None:
         r = _finite("Obstacle.radius_m", self.radius_m)

@@ -155,6 +155,25 @@ def footprint_repeller(
                     rep.d_m)
 
 
+def static_ahead_weight(closing_mps: float | None, own, psi_obs: float,
+                        tolerance_mps: float = 0.5) -> float:
+    """Weight in [0, 1] of an obstacle as a fixed thing ahead of the lead; not in the paper. A
+    fixed obstacle closes at the lead's own ground velocity toward it, v . e(psi_obs); one
+    closing within tolerance_mps of that is fixed (weight falling linearly to 0 at twice it),
+    and it counts only ahead (full within 45 deg of the lead's course, none beyond 90). The
+    lead's formation mates, moving with it or changing places behind it, are neither, so
+    footprint_repeller does not make them walls. Unknown closing speed or ground velocity: 0."""
+    v = own.v_ned_mps
+    if closing_mps is None or v is None:
+        return 0.0
+    toward = v[0] * math.cos(psi_obs) + v[1] * math.sin(psi_obs)
+    fixed = max(0.0, min(1.0, 2.0 - abs(closing_mps - toward) / tolerance_mps))
+    course = math.atan2(v[1], v[0])
+    c = math.cos(wrap(psi_obs - course))
+    ahead = max(0.0, min(1.0, c / math.cos(math.pi / 4.0)))
+    return fixed * ahead
+
+
 def approach_weight(
     closing_mps: float | None,
     d_m: float,

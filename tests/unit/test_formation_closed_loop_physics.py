@@ -12,9 +12,9 @@ Flight (one per formation, shared by the tests of that formation):
 - a fly-by turn right of R = 250 m (0.01 rad/s at 2.5 m/s, 90 deg) at (550, 0);
 - east toward (550, 600): the leg's wind has a head component.
 
-Errors: distance (l - l_d)/l_d and bearing wrap((chi_L - gamma) - dgamma_d), chi_L the leader's
-ground course smoothed over 4 s (the formation's shape over ground, as the run report judges it),
-gamma the bearing follower -> leader. Segments are cut where the lead enters and leaves the arc.
+Errors: distance (l - l_d)/l_d and bearing wrap((chi_F - gamma) - dgamma_d), chi_F the formation's
+course (the route's track at the lead, the frame the places are laid out in; the run report's
+`bearing_reference: track`), gamma the bearing follower -> leader. Segments are cut where the lead enters and leaves the arc.
 Settling time: from the segment's start to the last sample outside 5 % / 5 deg in it. Each test
 asserts the settling time and that the errors stay within 5 % / 5 deg over the last HOLD_S of its
 segment, and that the follower is on the side the sign convention says. Run with -s to see the
@@ -48,7 +48,7 @@ L_D = 30.0
 DT_MODULE = 0.1  # the formation module's step
 PHYSICS_PER_STEP = 5  # 0.02 s physics steps, as airship-sitl runs by default
 ROUTE = Route(((0.0, 0.0), (550.0, 0.0), (550.0, 600.0)), (0.0, 250.0, 0.0))
-T_END = 380.0
+T_END = 460.0
 WIND = WindConfig(W20_mps=1.08, from_deg=60.0, turbulence="dryden", seed=7)  # 1.5 m/s at 40 m
 DIST_TOL, BEAR_TOL_DEG = 0.05, 5.0
 
@@ -102,14 +102,6 @@ def _own(a: Airship, wind: str) -> OwnState:
                     a.wind_estimate_ne_mps if wind == "vehicle" else None)
 
 
-def _smoothed_course(v_ne: np.ndarray, window_s: float = 4.0) -> np.ndarray:
-    """The ground course (rad) of velocity samples every DT_MODULE, averaged over a centred
-    window (as the run report smooths the leader's course)."""
-    n = max(1, int(round(window_s / DT_MODULE)))
-    k = np.ones(n) / n
-    return np.arctan2(np.convolve(v_ne[:, 1], k, mode="same"), np.convolve(v_ne[:, 0], k, mode="same"))
-
-
 def _ref(r) -> HeadingSpeedAltitude:
     return HeadingSpeedAltitude(r.psi_d_rad, r.u_d_mps, r.h_d_up_m, r.r_ff_radps, r.u_dot_ff_mps2,
                                 r.h_dot_ff_mps)
@@ -123,7 +115,7 @@ def fly(
 ) -> Flight:
     """Lead + one follower at dgamma_deg, l_d = 30 m, on the full physics in wind and turbulence.
     wind: what the OwnStates carry of the wind (_own). Errors are measured against the leader's
-    smoothed ground course: the formation's shape over ground."""
+    track course: the formation's shape over ground in its own frame."""
     model = load_airship_model(MODEL)
     matrix = FormationMatrix.from_rows([
         {"id": 1, "leader": 0, "l_d_m": 5.0, "dgamma_d_deg": 0.0, "dh_m": 40.0},
@@ -140,7 +132,7 @@ def fly(
     c_fol = FormationController.for_airship(matrix, 2, params)
     n = int(round(T_END / DT_MODULE))
     t = np.arange(n) * DT_MODULE
-    p_rel, v_lead = np.empty((n, 2)), np.empty((n, 2))
+    p_rel, chi = np.empty((n, 2)), np.empty(n)
     on_arc = np.zeros(n, dtype=bool)
     gains, leg = PathGains(), 1
     for k in range(n):
@@ -159,12 +151,11 @@ def fly(
                              float(s.omega_body_radps[2]), cmd.path_course_rad, cmd.chi_dot_radps)
         r_fol = c_fol.step(DT_MODULE, o_fol, leader)
         p_rel[k] = (p[0] - o_fol.p_ned_m[0], p[1] - o_fol.p_ned_m[1])
-        v_lead[k] = o_lead.v_ned_mps[:2]
+        chi[k] = cmd.path_course_rad
         ref_lead, ref_fol = _ref(r_lead), _ref(r_fol)
         for _ in range(PHYSICS_PER_STEP):
             lead.step(ref_lead)
             fol.step(ref_fol)
-    chi = _smoothed_course(v_lead)
     dn, de = p_rel[:, 0], p_rel[:, 1]
     gamma = np.arctan2(de, dn)
     dist_err = (np.hypot(dn, de) - L_D) / L_D
@@ -229,8 +220,8 @@ def test_follower_flies_on_the_side_its_dgamma_says(flight: tuple[str, Flight]) 
 def test_with_its_own_wind_estimate_the_column_holds_its_place() -> None:
     """A vehicle that sends no WIND_COV: the module estimates the wind from airspeed, ground
     velocity and heading (autopilot.estimation), slower and blind to sideslip, so the column is
-    held less tightly than with the vehicle's estimate (measured: 3.8 deg on the first leg,
-    5.5 deg after the turn, against 2.0 and 3.4 deg) but near its place."""
+    held less tightly than with the vehicle's estimate (measured: 2.2 deg on the first leg,
+    5.1 deg after the turn, against 1.2 and 2.2 deg) but near its place."""
     f = fly(CASES["column"], wind="airspeed")
     for segment in SETTLE_S:
         t0, t1 = f.segment(segment)

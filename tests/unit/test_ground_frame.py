@@ -104,6 +104,8 @@ def _scenario(tmp_path: Path, wind: str, name: str = "paper_fig7") -> Path:
             continue
         if line.startswith("  from_deg:"):
             continue
+        if line.startswith("  max_sim_duration_s:"):
+            line = "  max_sim_duration_s: 600.0"
         lines.append(line.replace("model: as800.yaml", f"model: {REPO / 'configs' / 'airships' / 'as800.yaml'}"))
     p = tmp_path / f"{name}.yaml"
     p.write_text("\n".join(lines) + "\n")
