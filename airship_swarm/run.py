@@ -78,14 +78,21 @@ def upload_mission_of(client: VehicleClient, scenario: Scenario) -> None:
     client.upload_mission(list(plan.items), home=plan.home)
 
 
-def arm_and_start(clients: dict[int, VehicleClient], lead_id: int) -> None:
+def arm_and_start(clients: dict[int, VehicleClient], lead_id: int, swarm: Optional[Swarm] = None,
+                  hold_s: float = 0.0) -> None:
     """Arm every airship, followers to OFFBOARD (once their modules stream setpoints), the lead
-    to MISSION and start it."""
+    to MISSION and start it. With hold_s > 0 (and the swarm, whose clock is held) the lead first
+    holds its position in HOLD for hold_s of sim time, the followers holding their places on it,
+    as an operator lets a formation settle into the wind before the mission."""
     for c in clients.values():
         c.arm(True)
+    if hold_s > 0.0 and swarm is not None:
+        clients[lead_id].set_mode("HOLD")
     for i, c in clients.items():
         if i != lead_id:
             c.set_mode("OFFBOARD", wait_for_setpoints_s=20.0)
+    if hold_s > 0.0 and swarm is not None:
+        swarm.run_until(swarm.sim_time() + hold_s)
     clients[lead_id].set_mode("MISSION")
     clients[lead_id].start_mission()
 
@@ -128,7 +135,7 @@ def start_flight(swarm: Swarm) -> dict[int, VehicleClient]:
                         "hold_at_s=0 for a reproducible start)", swarm.sim_time(), START_AT_S)
         swarm.run_until(t_start)
         upload_mission_of(clients[sc.lead_id], sc)
-        arm_and_start(clients, sc.lead_id)
+        arm_and_start(clients, sc.lead_id, swarm, sc.simulation.hold_before_start_s)
         swarm.run_free()
     except BaseException:
         for c in clients.values():

@@ -244,8 +244,9 @@ class SuccessCriteria(_Strict):
     turn_settle_time_s: allowance (s) after each of the lead's turn windows before the error
         bounds are judged again (docs/report.md, turn windows); default settle_time_s.
     bearing_reference: the leader direction the bearing error is measured from: "heading"
-        (psi_L from ATTITUDE) or "course" (the leader's smoothed ground course; its heading
-        below 0.3 m/s ground speed), which judges the formation's shape over ground.
+        (psi_L from ATTITUDE), "course" (the leader's smoothed ground course; its heading below
+        0.3 m/s ground speed), or "track" (the course of the lead's current leg, for every
+        leader: the formation's frame), the last two judging the formation's shape over ground.
     lead_cross_track_max_m: optional; the lead's distance (m) to its current leg's line, judged
         on each leg once established (leg_settle_time_s after the previous turn window).
     leg_settle_time_s: allowance (s) after a turn window (and after the mission start) before
@@ -264,7 +265,7 @@ class SuccessCriteria(_Strict):
     ignore_errors_near_obstacles_m: float | None = _finite(default=None, ge=0.0)
     ignore_errors_final_approach_m: float | None = _finite(default=None, ge=0.0)
     turn_settle_time_s: float | None = _finite(default=None, ge=0.0)
-    bearing_reference: Literal["heading", "course"] = "heading"
+    bearing_reference: Literal["heading", "course", "track"] = "heading"
     lead_cross_track_max_m: float | None = _finite(default=None, gt=0.0)
     leg_settle_time_s: float = _finite(default=30.0, ge=0.0)
     waypoints_passed: bool = False
@@ -286,11 +287,15 @@ class SuccessCriteria(_Strict):
 class SimulationSpec(_Strict):
     """physics_dt_s: physics step (s). formation_rate_hz: formation-module update rate (Hz); its
     period must be a whole number of physics steps (lockstep). default_speedup: sim seconds per
-    wall second when the command line gives none (a number > 0, or "max")."""
+    wall second when the command line gives none (a number > 0, or "max"). hold_before_start_s:
+    sim seconds `airship-swarm run` lets the armed swarm hold (the lead in HOLD, the followers on
+    their places) before the lead starts its mission, as an operator lets it settle into the
+    wind (0: start at once)."""
 
     physics_dt_s: float = _finite(default=0.02, gt=0.0, le=0.1)
     formation_rate_hz: float = _finite(default=10.0, gt=0.0, le=100.0)
     default_speedup: float | Literal["max"] = 1.0
+    hold_before_start_s: float = _finite(default=30.0, ge=0.0, le=600.0)
 
     @field_validator("default_speedup")
     @classmethod

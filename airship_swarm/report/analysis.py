@@ -14,7 +14,8 @@ formation row (l_d, dgamma_d, dh),
 
 In formation F flies the leader's heading psi_L and sees L at gamma = psi_L - dgamma_d, so
 e_b = 0 exactly on the slot's bearing line. With success.bearing_reference "course" psi_L is the
-leader's smoothed ground course instead (course.course_or_heading). Errors are evaluated at the
+leader's smoothed ground course instead (course.course_or_heading); with "track" the course of
+the lead's current leg, for every leader (the formation's frame, legs.track_course_at). Errors are evaluated at the
 follower's samples with the leader's position and heading interpolated linearly to those
 instants.
 """
@@ -47,6 +48,7 @@ from airship_swarm.report.cross_track import (
     lead_cross_track_criterion,
 )
 from airship_swarm.report.lead_mission import final_approach_s, lead_mission
+from airship_swarm.report.legs import track_course_at
 from airship_swarm.report.obstacles import (
     ObstacleClearance,
     away_from_obstacles,
@@ -767,6 +769,9 @@ def analyse(scenario: Scenario, logs: Mapping[int, FlightLog]) -> Report:
     err_tracks = tracks
     if scenario.success.bearing_reference == "course":
         err_tracks = {aid: dataclasses.replace(tr, psi_rad=course_or_heading(tr, ground_course(tr)))
+                      for aid, tr in tracks.items()}
+    elif scenario.success.bearing_reference == "track" and lm.legs:
+        err_tracks = {aid: dataclasses.replace(tr, psi_rad=np.unwrap(track_course_at(lm.legs, lm.times, tr.t_s)))
                       for aid, tr in tracks.items()}
 
     segments: list[Segment] = []

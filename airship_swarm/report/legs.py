@@ -152,3 +152,20 @@ def waypoint_times(legs: Sequence[Leg], lead: FlightLog, reached: dict[int, floa
             t_prev = max(t_prev, t)
     return tuple(out)
 
+
+
+def track_course_at(legs: Sequence[Leg], times: Sequence[WaypointTime], t_s: np.ndarray) -> np.ndarray:
+    """The course (rad) of the leg the lead flies at each sim time t_s: leg k from when it
+    reached waypoint k-1 (the mission start for leg 0) until it reached waypoint k; after the
+    last waypoint the last leg's; the formation's frame, as the lead's module lays its followers'
+    places out on it (docs/navigation.md section 8)."""
+    t = np.asarray(t_s, dtype=float)
+    out = np.full(t.shape, legs[-1].course_rad if legs else np.nan)
+    start = -np.inf
+    for leg, wt in zip(legs, times):
+        end = np.inf if wt.t_s is None else wt.t_s
+        out[(t >= start) & (t < end)] = leg.course_rad
+        if wt.t_s is None:
+            break
+        start = end
+    return out

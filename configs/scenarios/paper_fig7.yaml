@@ -93,9 +93,12 @@ success:
   settle_time_s: 80.0             # [E] longest settling seen in the kinematic run (72 s) plus margin
   min_separation_m: 15.0          # [E] safety distance, 3-D between centres: 1.4 hull lengths [M]
   lead_target_radius_m: 10.0      # [E] stop distance 5 m plus 5 m
-  max_sim_duration_s: 600.0       # [E] about 545 s needed
+  max_sim_duration_s: 800.0       # [E] about 545 s needed in calm air, ~690 s in a 1.5 m/s headwind
   ignore_errors_final_approach_m: 110.0  # [E] the lead decelerates over the last ~105 m (t2c_tar 40 s
                                   #     at 2.5 m/s); a follower of a stopping leader has no steady slot
+  bearing_reference: track         # [issue 15] the shape over ground: bearings against the lead's leg
+  lead_cross_track_max_m: 5.0     # [issue 15] the lead on its legs once established (leg_settle_time_s 30 s)
+  waypoints_passed: true          # [issue 15] every waypoint passed in order, none orbited
 
 simulation:
   physics_dt_s: 0.02              # [E] notes/airship_model.md: 0.02-0.05 s is ample for RK4

@@ -81,12 +81,16 @@ success:
                                     #     (a kinematic run settled in ~30 s and ~10 s respectively)
   min_separation_m: 15.0            # [E] safety distance, 3-D between centres: 1.4 hull lengths [M]
   lead_target_radius_m: 10.0        # [E] stop distance 5 m plus 5 m
-  max_sim_duration_s: 480.0         # [E] about 350 s needed
+  max_sim_duration_s: 560.0         # [E] about 350 s needed in calm air, ~450 s in a 1.5 m/s headwind
   min_obstacle_clearance_m: 6.0     # [E] centre at least half a hull length (5.25 m) plus margin outside the surface
-  ignore_errors_near_obstacles_m: 60.0  # [P] Sec. 4 "maintaining formation (as close as possible)":
-                                    #     errors are not judged near the obstacle [E: 60 m; in a kinematic
-                                    #     run the lead's avoidance disturbed the formation from ~45 m out]
+  ignore_errors_near_obstacles_m: 100.0 # [P] Sec. 4 "maintaining formation (as close as possible)"
+                                    #     while avoiding: not judged within obstacle_range_m = 100 m of
+                                    #     clearance, where the repellers act and the lead, keeping its
+                                    #     formation clear, begins its detour
   ignore_errors_final_approach_m: 110.0  # [E] the lead decelerates over the last ~105 m
+  bearing_reference: track         # [issue 15] the shape over ground: bearings against the lead's leg
+  lead_cross_track_max_m: 5.0     # [issue 15] the lead on its legs once established (leg_settle_time_s 30 s)
+  waypoints_passed: true          # [issue 15] every waypoint passed in order, none orbited
 
 simulation:
   physics_dt_s: 0.02

@@ -68,6 +68,10 @@ success:
   lead_target_radius_m: 10.0      # [E] stop distance 5 m plus 5 m
   max_sim_duration_s: 1400.0      # [E] 2250 m at 1.9-2.5 m/s over ground, turns slowed for the V
   ignore_errors_final_approach_m: 110.0  # [E] the lead decelerates over the last ~105 m
+  bearing_reference: track         # [issue 15] the shape over ground: bearings against the lead's leg
+  lead_cross_track_max_m: 5.0     # [issue 15] the lead on its legs once established (leg_settle_time_s 30 s)
+  waypoints_passed: true          # [issue 15] every waypoint passed in order, none orbited
+  turn_settle_time_s: 60.0        # [E] after each turn window before the legs are judged again
 
 simulation:
   physics_dt_s: 0.02

@@ -11,6 +11,7 @@ built in, and judge the scenario's criteria from them.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -379,9 +380,17 @@ def _rms_max(x: np.ndarray) -> tuple[float, float]:
 # paper_fig7: a passing flight
 # ------------------------------------------------------------------------------------------------
 
+def heading_referenced(scn: Scenario, **success: object) -> Scenario:
+    """The scenario judged with bearings from the leader's heading, and any other success keys
+    given: the synthetic leads crab off their track on purpose, so the slots must turn with
+    psi_L (the "track" reference the shipped files use is tested in test_report_turns)."""
+    success = scn.success.model_copy(update={"bearing_reference": "heading", **success})
+    return scn.model_copy(update={"success": success})
+
+
 @pytest.fixture(scope="module")
 def fig7() -> Scenario:
-    return load_scenario(FIG7)
+    return heading_referenced(load_scenario(FIG7))
 
 
 @pytest.fixture(scope="module")
@@ -454,7 +463,8 @@ def test_passing_flight_passes_every_criterion(fig7: Scenario, good) -> None:
     fl, rep, _, _, plan = good
     assert rep.passed, [(c.name, c.detail) for c in rep.criteria if not c.passed]
     assert {c.name for c in rep.criteria} == {"telemetry", "distance_error", "bearing_error",
-                                              "min_separation", "lead_target", "mission_completed"}
+                                              "min_separation", "lead_target", "mission_completed",
+                                              "lead_cross_track", "waypoints"}
     d_stop = fig7.formation_matrices[0][fig7.lead_id].d_stop_m
     assert rep.lead.final_distance_m == pytest.approx(d_stop, abs=0.02)
     assert rep.criterion("lead_target").limit == 10.0
@@ -593,7 +603,8 @@ def test_cut_logs_and_missing_airship(fig7: Scenario, good, tmp_path: Path) -> N
     lead_log = tmp_path / "cut" / "airship-1.tlog"
     lead_log.write_bytes(lead_log.read_bytes()[:-9])
     rep = analyse(fig7, load_flight_logs(fig7, tmp_path / "cut"))
-    assert set(rep.failed) == {"lead_target", "mission_completed"}
+    # (and the last waypoint is never passed)
+    assert set(rep.failed) == {"lead_target", "mission_completed", "waypoints"}
     assert rep.segments[-1].t_end_s == pytest.approx(t_cut, abs=DT)
     assert rep.airships[0].truncated_tail_bytes > 0
     t_last = math.floor(t_cut / DT + 1e-6) * DT
@@ -649,7 +660,9 @@ def _unicycle_lead(waypoints, t0: float, h_up: float, speed: float = 2.5,
 
 @pytest.fixture(scope="module")
 def fig8() -> Scenario:
-    return load_scenario(FIG8)
+    # The synthetic lead flies its own detour lines 65 m off the tower, not the mission's legs:
+    # its cross-track error is not what these tests judge (test_report_turns does).
+    return heading_referenced(load_scenario(FIG8), lead_cross_track_max_m=None)
 
 
 def _fig8_flight(fig8: Scenario, bumps: list[Bump], out: Path | None):

@@ -282,10 +282,10 @@ def test_bus_endpoints(tmp_path: Path, models: Path) -> None:
 
 
 def test_wind_is_the_environments_windconfig(tmp_path: Path, models: Path) -> None:
-    p = _mutated(tmp_path, lambda d: d.update(wind={"W20_mps": 3, "turbulence": "dryden"}))
+    p = _mutated(tmp_path, lambda d: d.update(wind={"W20_mps": 1.5, "turbulence": "dryden"}))
     s = load_scenario(p, airships_dir=models)
-    assert (s.wind.W20_mps, s.wind.turbulence, s.wind.seed) == (3.0, "dryden", 1)
-    bad = _mutated(tmp_path, lambda d: d.update(wind={"W20_mps": 3, "turbulence": "gusty"}))
+    assert (s.wind.W20_mps, s.wind.turbulence, s.wind.seed) == (1.5, "dryden", 1)
+    bad = _mutated(tmp_path, lambda d: d.update(wind={"W20_mps": 1.5, "turbulence": "gusty"}))
     _rejects(bad, models, "wind.turbulence", "'none', 'dryden' or 'paper'")
     seeded = _mutated(tmp_path, lambda d: d.update(wind={"seed": 4}))
     _rejects(seeded, models, "wind.seed: set seed instead")
