@@ -235,7 +235,7 @@ def report_to_dict(report: Report, scenario: Scenario) -> dict[str, Any]:
         "lead": dataclasses.asdict(report.lead),
         "turns": [dataclasses.asdict(w) for w in report.turns],
         "legs": [{**_leg_geometry(g), **dataclasses.asdict(x)}
-                 for g, x in zip(mission_legs(scenario), report.lead_legs)],
+                 for g, x in zip(report.legs, report.lead_legs)],
         "waypoints": [dataclasses.asdict(p) for p in report.waypoints],
         "airships": [dataclasses.asdict(a) for a in report.airships],
         "warnings": list(report.warnings),

@@ -48,7 +48,7 @@ from airship_swarm.report.cross_track import (
     lead_cross_track_criterion,
 )
 from airship_swarm.report.lead_mission import final_approach_s, lead_mission
-from airship_swarm.report.legs import track_course_at
+from airship_swarm.report.legs import Leg, track_course_at
 from airship_swarm.report.obstacles import (
     ObstacleClearance,
     away_from_obstacles,
@@ -256,7 +256,8 @@ class ErrorSeries:
 class Report:
     """The run report (docs/report.md). ``passed``: every criterion passed. ``turns``: the
     lead's turn windows with each follower's transient; ``lead_legs``: the lead's cross-track
-    error per leg; ``waypoints``: each waypoint reached / orbited. ``tracks`` and ``errors``
+    error per leg and ``legs`` their lines (leg 0 from the lead's position at the mission start);
+    ``waypoints``: each waypoint reached / orbited. ``tracks`` and ``errors``
     carry the time series for the plots; they are not written to metrics.json."""
 
     scenario: str
@@ -271,6 +272,7 @@ class Report:
     warnings: tuple[str, ...]
     turns: tuple[TurnWindow, ...] = ()
     lead_legs: tuple[LegCrossTrack, ...] = ()
+    legs: tuple[Leg, ...] = ()
     waypoints: tuple[WaypointPass, ...] = ()
     tracks: Mapping[int, TrackSeries] = field(repr=False, default_factory=dict)
     errors: Mapping[int, ErrorSeries] = field(repr=False, default_factory=dict)
@@ -832,6 +834,7 @@ def analyse(scenario: Scenario, logs: Mapping[int, FlightLog]) -> Report:
         warnings=tuple(warnings),
         turns=turns,
         lead_legs=lead_legs,
+        legs=lm.legs,
         waypoints=passes,
         tracks=tracks,
         errors=errors,

@@ -2,7 +2,9 @@
 
 The nav waypoints of ``scenario.mission_plan()`` (MAV_CMD_NAV_WAYPOINT items with a position),
 in order, in the local NED frame of the scenario origin. Leg k runs from waypoint k-1 to
-waypoint k; leg 0 from the lead's start position (the mission starts where the lead starts).
+waypoint k; leg 0 from where the lead was when its mission started (ArduPilot and PX4 fly a
+mission's first leg from the position the mission began at; without a flight, the lead's start
+position).
 The turn at waypoint k is the signed course change from leg k to leg k+1 (> 0: to the right).
 """
 
@@ -64,10 +66,12 @@ def _waypoint_ne(scenario: Scenario, it) -> tuple[float, float] | None:
     return (n, e)
 
 
-def mission_legs(scenario: Scenario) -> tuple[Leg, ...]:
-    """The legs of the lead's mission (module docstring)."""
+def mission_legs(scenario: Scenario,
+                 start_ne_m: tuple[float, float] | None = None) -> tuple[Leg, ...]:
+    """The legs of the lead's mission (module docstring); leg 0 from start_ne_m (m, north/east:
+    the lead's position at the mission start), else from the lead's configured start."""
     start = scenario.airship(scenario.lead_id).start
-    prev = (start.north_m, start.east_m)
+    prev = start_ne_m if start_ne_m is not None else (start.north_m, start.east_m)
     raw: list[tuple[int, tuple[float, float], tuple[float, float], float]] = []
     for k, it in enumerate(scenario.mission_plan().items):
         ne = _waypoint_ne(scenario, it)

@@ -71,7 +71,7 @@ def plot_plan(report: Report, scenario: Scenario, path: Path, snapshot_every_s: 
     ids = sorted(report.tracks)
     col = _colours(list(scenario.airship_ids))
     windows = _segment_windows(report)
-    legs = mission_legs(scenario)
+    legs = report.legs or mission_legs(scenario)
     wps = [leg.end_ne_m for leg in legs]
     boxes = []
     for _, t0, t1 in windows:

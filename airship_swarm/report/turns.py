@@ -5,7 +5,12 @@ lead's actual track:
 
 - it **begins** at the last sample, at or before the lead reaches the corner (legs.WaypointTime)
   and not before the previous corner's window ended, at which the lead's smoothed ground course
-  (course.ground_course) is within TURN_COURSE_TOLERANCE_DEG of the incoming leg's course;
+  (course.ground_course) is within the start tolerance of the incoming leg's course: the
+  scenario's bearing bound (success.bearing_error_max_deg), searched back at most TURN_LEAD_S
+  from the last sample within TURN_COURSE_TOLERANCE_DEG. The formation's frame (the lead's
+  path course) turns on its fly-by arc before the lead's own course follows; with the start at
+  15 deg, followers exactly on their turning places showed 8.6 deg of bearing error against the
+  incoming leg before the window opened (v5_square);
 - it **ends** at the first sample from the corner on, before the next waypoint is reached, from
   which for TURN_DWELL_S the course is within TURN_COURSE_TOLERANCE_DEG of the outgoing leg's
   course and the lead within the corner's acceptance radius of the outgoing leg's line (it has
@@ -40,6 +45,12 @@ MIN_TURN_DEG = 10.0
 
 TURN_COURSE_TOLERANCE_DEG = 15.0
 """How close (deg) the smoothed ground course must be to a leg's course to count as on it."""
+
+TURN_LEAD_S = 20.0
+"""How far back (s) from where its course is TURN_COURSE_TOLERANCE_DEG off the incoming leg a
+turn window's start may move to where it is within the bearing bound: a turn at the formation
+rate (3 deg/s) needs 5 s for 15 deg and the lead's course lags its path's a few s more, so a
+weave of the course on the leg cannot move the start further."""
 
 TURN_DWELL_S = 10.0
 """How long (s) the lead must stay on the outgoing leg for a window to end."""
@@ -95,10 +106,11 @@ class TurnWindow:
     followers: tuple[FollowerTurn, ...] = ()
 
 
-def _on_leg(leg: Leg, course: GroundCourse, track: TrackSeries, near_m: float | None) -> np.ndarray:
-    """Per lead sample: course within the tolerance of the leg's (and within near_m of its
+def _on_leg(leg: Leg, course: GroundCourse, track: TrackSeries, near_m: float | None,
+            tolerance_deg: float = TURN_COURSE_TOLERANCE_DEG) -> np.ndarray:
+    """Per lead sample: course within tolerance_deg of the leg's (and within near_m of its
     line when given)."""
-    tol = math.radians(TURN_COURSE_TOLERANCE_DEG)
+    tol = math.radians(tolerance_deg)
     ok = np.abs(wrap_pi(course.course_rad - leg.course_rad)) <= tol
     if near_m is not None:
         ok &= np.abs(leg.cross_track_m(track.p_ned_m)) <= near_m
@@ -124,9 +136,11 @@ def _first_dwell(t: np.ndarray, ok: np.ndarray, i0: int, i1: int, dwell_s: float
 
 
 def turn_windows(legs: Sequence[Leg], times: Sequence[WaypointTime], course: GroundCourse,
-                 track: TrackSeries, t_from_s: float, t_to_s: float) -> tuple[TurnWindow, ...]:
+                 track: TrackSeries, t_from_s: float, t_to_s: float,
+                 start_tolerance_deg: float = TURN_COURSE_TOLERANCE_DEG) -> tuple[TurnWindow, ...]:
     """The lead's turn windows (module docstring) between t_from_s (mission start) and t_to_s
-    (mission end, else the lead's last sample)."""
+    (mission end, else the lead's last sample); start_tolerance_deg: the start tolerance (deg,
+    at most TURN_COURSE_TOLERANCE_DEG)."""
     t = track.t_s
     out: list[TurnWindow] = []
     lo = t_from_s              # no window begins before this
@@ -157,6 +171,10 @@ def turn_windows(legs: Sequence[Leg], times: Sequence[WaypointTime], course: Gro
         on_in = _on_leg(leg, course, track, None)
         before = np.flatnonzero((t >= lo) & (t <= t_c) & on_in)
         t_start = float(t[before[-1]]) if before.size else lo
+        tight = _on_leg(leg, course, track, None, start_tolerance_deg)
+        near = np.flatnonzero((t >= max(lo, t_start - TURN_LEAD_S)) & (t <= t_start) & tight)
+        if near.size:
+            t_start = float(t[near[-1]])
         if pending is not None:
             close(pending, t_start)
             pending = None

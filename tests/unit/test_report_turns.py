@@ -313,13 +313,18 @@ def zig_times() -> ZigTimes:
     t_on2 = crossing(
         lambda x: smoothed_course_deg(path, x) - tol, arc2, arc2 + R * math.pi / 2 / V + 3.0
     )
+    # A window starts where the smoothed course leaves the incoming leg by the scenario's bearing
+    # bound (5 deg): half a smoothing width ahead of the arc the average starts to turn.
+    b = 5.0
+    t_off1 = crossing(lambda x: smoothed_course_deg(path, x) - b, arc1 - 3.0, arc1 + 3.0)
+    t_off2 = crossing(lambda x: (90.0 - smoothed_course_deg(path, x)) - b, arc2 - 3.0, arc2 + 3.0)
     return ZigTimes(
         arc1,
         arc2,
         arrive,
-        start0=last_sample_at_or_before(arc1),
+        start0=last_sample_at_or_before(min(arc1, t_off1)),
         end0=first_sample_at_or_after(t_on1),
-        start1=last_sample_at_or_before(arc2),
+        start1=last_sample_at_or_before(min(arc2, t_off2)),
         end1=first_sample_at_or_after(t_on2),
     )
 
@@ -396,7 +401,7 @@ def test_turn_windows_open_at_the_corners_and_close_on_the_next_leg(zig) -> None
 def test_turn_window_falls_back_to_the_closest_approach(tmp_path: Path) -> None:
     """Without MISSION_ITEM_REACHED or MISSION_CURRENT for C1 the corner is the lead's closest
     approach to it (mid-arc); the window starts at the last sample before that within the
-    tolerance of the incoming course."""
+    bearing bound (5 deg) of the incoming course."""
     zt = zig_times()
     scn = zig_scenario(tmp_path)
     path = zig_path()
@@ -407,7 +412,7 @@ def test_turn_window_falls_back_to_the_closest_approach(tmp_path: Path) -> None:
     assert w0.corner_source == "closest approach"
     assert w0.t_corner_s == pytest.approx(mid, abs=DT / 2 + 1e-6)
     t_off = crossing(
-        lambda x: smoothed_course_deg(path, x) - TURN_COURSE_TOLERANCE_DEG, zt.arc1 - 3.0, mid
+        lambda x: smoothed_course_deg(path, x) - 5.0, zt.arc1 - 3.0, mid
     )
     assert w0.t_start_s == pytest.approx(last_sample_at_or_before(t_off), abs=1e-6)
     assert w0.t_end_s == pytest.approx(zt.end0, abs=1e-6)
@@ -416,11 +421,8 @@ def test_turn_window_falls_back_to_the_closest_approach(tmp_path: Path) -> None:
         scn, path, [None, zt.arc2, zt.arrive], zt.arrive + 10.0, {}, current_after={0: zt.arc1}
     )
     w0 = analyse(scn, logs).turns[0]
-    assert (w0.corner_source, w0.t_corner_s, w0.t_start_s) == (
-        "MISSION_CURRENT",
-        zt.arc1,
-        zt.start0,
-    )
+    assert (w0.corner_source, w0.t_corner_s) == ("MISSION_CURRENT", zt.arc1)
+    assert w0.t_start_s == pytest.approx(zt.start0, abs=1e-6)
 
 
 def test_followers_peaks_and_settling_per_turn(zig) -> None:
