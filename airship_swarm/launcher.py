@@ -228,7 +228,10 @@ class Swarm:
         env_path.write_text(yaml.safe_dump(wind_config_of(self.scenario)))
         for a in self.airships:
             self._spawn(self._sitl_argv(a, env_path), f"sitl-{a.id}")
-            self._spawn(self._autopilot_argv(a), f"autopilot-{a.id}")
+            # A module waits for its vehicle as long as the launch waits for the swarm: a cold
+            # first start (the physics compiled on a loaded machine) takes longer than 30 s.
+            self._spawn(self._autopilot_argv(a) + ["--vehicle-wait-s", repr(timeout_s)],
+                        f"autopilot-{a.id}")
         deadline = time.monotonic() + timeout_s
         if self.watcher is not None:
             # The clock is another host's: this host is up when its processes are on the bus
