@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from typing import Any, NamedTuple, Union
 
 from autopilot.dynamics import altitude as alt
@@ -146,6 +146,10 @@ class ControllerParams:
     mate_always_m: for the lead, a formation mate (Obstacle.mate) repels fully only within this
         clearance (m), in place of approach_always_m: keeping its place is the follower's job,
         and mates abreast at 30 m pushed the lead off its leg.
+    a_lead_max_mps2: the lead's speed reference rises at most this fast (m/s^2; not in the
+        paper, whose c_v_tar lets it accelerate as fast as its thrust allows): followers that
+        must turn onto the course before they can follow (setting out from station keeping in a
+        crosswind, out of a corner) keep up with it.
     """
 
     dt_s: float = 0.1
@@ -197,6 +201,7 @@ class ControllerParams:
     v_reserve_mps: float = 0.6
     leader_course_tau_s: float = 3.0
     mate_always_m: float = 10.0
+    a_lead_max_mps2: float = 0.05
 
     def __post_init__(self) -> None:
         for name, allowed in (("steer", STEER_FRAMES), ("place_reference", PLACE_REFERENCES)):
@@ -454,6 +459,14 @@ class FormationController:
         p = self.params
         w = self._wind_ne_mps
         chi_state = None if self._state is None else self._state.psi_d_rad
+        if chi_state is None:
+            # Starting slow (from station keeping, heading into the wind): the course to start
+            # from is the path's or the formation's, not the heading, which in a tailwind points
+            # the opposite way and would turn the course state through 180 deg of drift.
+            if isinstance(leader_or_target, Target):
+                chi_state = leader_or_target.course_rad
+            elif isinstance(leader_or_target, LeaderState):
+                chi_state = leader_or_target.formation_course_rad
         own_g = gf.ground_own(own, chi_state)
         obstacles_g = gf.fixed_obstacles(own, obstacles)
         target = leader_or_target
@@ -479,11 +492,8 @@ class FormationController:
         # The leash is on the heading, after the triangle: a course the wind swings (a slow
         # airship blown off) is no sign that the hull turns slower than the dynamics.
         ref = self._step_dynamics(dt_s, own_g, target, obstacles_g, noise, leash=False)
-        ref = gf.air_references(ref, w, p.v_a_min_mps, p.v_max_mps, p.v_max_mps, p.r_max_radps)
-        lead_angle = hd.wrap(ref.psi_d_rad - own.psi_rad)
-        if abs(lead_angle) > p.heading_leash_rad:
-            ref = replace(ref, psi_d_rad=hd.wrap(own.psi_rad + math.copysign(p.heading_leash_rad, lead_angle)))
-        return ref
+        return gf.air_references(ref, w, p.v_a_min_mps, p.v_max_mps, p.v_max_mps, p.r_max_radps,
+                                 own.psi_rad, p.heading_leash_rad)
 
     def _step_dynamics(
         self,
@@ -539,6 +549,8 @@ class FormationController:
             v_dot = sp.speed_rate(
                 s.v_mps, v_obs, goal.speed_mps, alpha, p.c_v_obs, goal.c_v, p.sigma_v_mps
             )
+            if self.row.is_lead:
+                v_dot = min(v_dot, p.a_lead_max_mps2)
             h_dot = max(
                 -p.h_dot_max_mps,
                 min(
@@ -547,7 +559,7 @@ class FormationController:
                 ),
             )
             s.psi_d_rad = hd.wrap(s.psi_d_rad + h * r_ff)
-            s.v_mps = sp.clip_speed(s.v_mps + h * v_dot, v_lo, v_hi)
+            s.v_mps = sp.clip_speed(s.v_mps + h * v_dot, goal.aligned * v_lo, v_hi)
             s.h_d_up_m += h * h_dot
         if noise != 0.0 and p.noise_q_rad2ps > 0.0:
             s.psi_d_rad = hd.wrap(
@@ -675,7 +687,8 @@ class FormationController:
                 rate += target.course_rate_radps
                 # Turn first, then go: far off the path's course the speed goal drops (an
                 # airship setting out across the wind would otherwise fly off sideways).
-                v_tar *= max(0.0, math.cos(hd.wrap(s.psi_d_rad - target.course_rad))) ** 2
+                aligned = sp.alignment_factor(s.psi_d_rad - target.course_rad)
+                return _Goal(rate, aligned * v_tar, p.c_v_tar, row.dh_m, aligned)
             return _Goal(rate, v_tar, p.c_v_tar, row.dh_m)
         if isinstance(leader_or_target, LeaderState):
             leader = leader_or_target
@@ -742,9 +755,28 @@ class FormationController:
                     p.t2c_form_s,
                     w_n * math.cos(gamma) + w_e * math.sin(gamma),
                 )
-            v_form = sp.clip_speed(v_form, self._v_lo_mps, self._v_hi_mps)
+            if p.steer == "course":
+                # Turn first, then go: the speed laws assume the course at its attractor.
+                if row.dgamma_d_rad == 0.0:
+                    psi_star = gamma_a
+                else:
+                    psi_star = hd.oblique_attractor(gamma_a, l_a, row.l_d_m, row.dgamma_d_rad,
+                                                    p.mu_per_l_d * row.l_d_m)
+                if row.kind != "line":
+                    # A leader behind: wait on the formation's course at the least speed.
+                    w_b = hd.leader_behind_weight(gamma - leader.psi_rad, row.dgamma_d_rad)
+                    if w_b > 0.0:
+                        rate = (1.0 - w_b) * rate + w_b * (
+                            hd.f_tar(s.psi_d_rad, leader.psi_rad, p.lambda_col) + r_j)
+                        v_form = (1.0 - w_b) * v_form + w_b * self._v_lo_mps
+                        psi_star = hd.wrap(psi_star + w_b * hd.wrap(leader.psi_rad - psi_star))
+                aligned = sp.alignment_factor(s.psi_d_rad - psi_star)
+            else:
+                aligned = 1.0
+            v_form = sp.clip_speed(aligned * v_form, aligned * self._v_lo_mps, self._v_hi_mps)
             return _Goal(
-                rate, v_form, p.c_v_form, alt.follower_altitude_attractor(leader.h_up_m, row.dh_m)
+                rate, v_form, p.c_v_form, alt.follower_altitude_attractor(leader.h_up_m, row.dh_m),
+                aligned,
             )
         c_v = p.c_v_tar if row.is_lead else p.c_v_form
         return _Goal(0.0, s.v_mps, c_v, s.h_d_up_m)
@@ -769,9 +801,14 @@ class _Goal(NamedTuple):
     """Formation/target part of the dynamics at the current state: heading rate (rad/s), goal
     speed (m/s) with its relaxation rate (1/s), altitude attractor (m, up): the formation altitude
     for the lead (note 2.5), leader + dh for a follower (eq. 16 corrected), the current reference
-    when holding. Its dynamics -lambda_z (h - h_goal) is lead_altitude_rate / follower_altitude_rate."""
+    when holding. Its dynamics -lambda_z (h - h_goal) is lead_altitude_rate / follower_altitude_rate.
+    aligned: speed.alignment_factor of the course state against the course the speed law
+    assumes; below 1 the speed band's lower edge is lowered with it (toward 0: over ground an
+    airship can always stop, heading into the wind, while its course turns) and the wind
+    triangle lets it face the wind."""
 
     heading_rate: float
     speed_mps: float
     c_v: float
     h_goal_up_m: float
+    aligned: float = 1.0

@@ -80,21 +80,37 @@ def ground_leader(leader: LeaderState, chi_j_rad: float, chi_rate_radps: Optiona
 
 def air_references(ref: FormationReferences, w_ne_mps: Optional[tuple[float, float]],
                    v_a_min_mps: float, v_a_max_mps: float, u_max_mps: float,
-                   r_max_radps: float) -> FormationReferences:
+                   r_max_radps: float, heading_rad: Optional[float] = None,
+                   leash_rad: float = math.pi) -> FormationReferences:
     """Course-space references (psi_d_rad = the course chi_d, u_d_mps = the ground speed v) ->
     the heading and forward speed that make them good in the wind w_ne_mps (nav. 14), the forward
     speed (over ground, along the heading) within [0, u_max_mps]; the heading rate (within
     +-r_max_radps) and the
     forward acceleration fed forward are the course-space ones carried FF_STEP_S through the
-    triangle. No wind estimate: the wind is taken as zero."""
+    triangle. No wind estimate: the wind is taken as zero.
+
+    With the measured heading_rad, a heading more than leash_rad from it is held at leash_rad
+    (the hull turns at its own rate) and the forward speed is then the asked ground velocity's
+    component along that held heading (0 if it points away): the body-x speed of the
+    triangle's heading, flown along a heading up to 180 deg off it, drove the hull sideways
+    through the air at 2 m/s while it turned."""
     w_n, w_e = (0.0, 0.0) if w_ne_mps is None else w_ne_mps
     now = wind_triangle(ref.psi_d_rad, ref.u_d_mps, w_n, w_e, v_a_min_mps, v_a_max_mps)
     ahead = wind_triangle(ref.psi_d_rad + FF_STEP_S * ref.r_ff_radps,
                           ref.u_d_mps + FF_STEP_S * ref.u_dot_ff_mps2, w_n, w_e, v_a_min_mps,
                           v_a_max_mps)
     u, u_ahead = (min(max(v.u_mps, 0.0), u_max_mps) for v in (now, ahead))
+    psi = now.psi_rad
+    if heading_rad is not None:
+        off = wrap_pi(psi - heading_rad)
+        if abs(off) > leash_rad:
+            psi = wrap_pi(heading_rad + math.copysign(leash_rad, off))
+            g_n = now.v_a_mps * math.cos(now.psi_rad) + w_n
+            g_e = now.v_a_mps * math.sin(now.psi_rad) + w_e
+            u = min(max(g_n * math.cos(psi) + g_e * math.sin(psi), 0.0), u_max_mps)
+            u_ahead = u
     return FormationReferences(
-        psi_d_rad=now.psi_rad,
+        psi_d_rad=psi,
         u_d_mps=u,
         h_d_up_m=ref.h_d_up_m,
         r_ff_radps=max(-r_max_radps, min(r_max_radps, wrap_pi(ahead.psi_rad - now.psi_rad) / FF_STEP_S)),

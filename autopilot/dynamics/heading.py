@@ -424,6 +424,25 @@ def f_line(
     return f_oblique(psi, gamma, l_m, l_d_m, dgamma_d, lambda_obl, mu_m)
 
 
+BEHIND_RAMP_RAD = math.radians(30.0)
+"""Over this angle past the start of the "behind" sector the follower's waiting weight rises from
+0 to 1 (leader_behind_weight)."""
+
+
+def leader_behind_weight(beta: float, dgamma_d: float) -> float:
+    """Weight in [0, 1] with which a column or oblique follower waits for its place instead of
+    turning back toward a leader that is behind it; not in the paper. beta: the bearing to the
+    leader relative to the formation's course (rad; -dgamma_d on the place, +-pi straight
+    behind). 0 while |beta| <= beta_0 = max(pi/2, |dgamma_d| + 30 deg), 1 from beta_0 + 30 deg,
+    linear in between. The column law (eq. 17) points the follower at its leader; a follower
+    ahead of it (after a switch from line to column) then flies head-on past it and turns about
+    again, a 100 m loop where the wind leaves it no way to slow down. Waiting is the paper's own
+    line-formation rule (eq. 25: decelerate while the leader is behind) applied to the other
+    formations: hold the formation's course at the least speed until the leader comes abeam."""
+    b0 = max(math.pi / 2.0, abs(dgamma_d) + BEHIND_RAMP_RAD)
+    return max(0.0, min(1.0, (abs(wrap(beta)) - b0) / BEHIND_RAMP_RAD))
+
+
 def f_formation(
     psi: float,
     gamma: float,

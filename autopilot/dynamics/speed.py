@@ -117,6 +117,21 @@ def follower_speed(
     ) / math.cos(dgamma_d)
 
 
+ALIGNED_RAD = math.radians(45.0)
+"""Within this angle of the course a speed law assumes, alignment_factor leaves the speed alone."""
+
+
+def alignment_factor(course_error_rad: float, aligned_rad: float = ALIGNED_RAD) -> float:
+    """Weight in [0, 1] of a speed goal by how far the airship's course state is from the course
+    that goal assumes ("turn first, then go"; not in the paper): 1 within aligned_rad, then
+    cos(error) / cos(aligned_rad), 0 from 90 deg. The paper's speed laws take the heading at its
+    attractor (eq. 18 derives the range rate from psi_i = gamma + dgamma_d); an airship pointed
+    away that speeds up to close a gap only opens it, and at 2 m/s a 120 deg turn takes the hull
+    40 m off (measured in a 1.5 m/s tailwind: a column follower looped 90 m out)."""
+    c = math.cos(wrap(course_error_rad))
+    return max(0.0, min(1.0, c / math.cos(aligned_rad)))
+
+
 def line_speed(v_j_mps: float, gamma: float, psi_j: float, k_v: float) -> float:
     """Desired follower speed in line formation (eq. 25 reconstructed as one frame-independent law,
     note 3.5 and 4 item 8), m/s, with beta = wrap(gamma - psi_j) the leader's bearing relative to

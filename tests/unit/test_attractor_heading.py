@@ -231,3 +231,16 @@ def test_potential_is_positive_inside_the_repulsion_zone_and_its_gradient_is_the
     assert u(0.5) > 0.0 and u(0.5 + 0.9 * rep.sigma) > 0.0 and u(0.5 + 1.1 * rep.sigma) < 0.0
     for p in (0.2, 0.6, 1.0):
         assert -slope(u, p) == pytest.approx(hd.f_obs_sum(p, [rep]), rel=1e-5, abs=1e-9)
+
+
+def test_a_leader_behind_weighs_in_waiting() -> None:
+    """0 with the leader ahead or abeam (|beta| <= max(90 deg, |dgamma_d| + 30 deg)), 1 from 30
+    deg further back, linear in between; the same on both sides."""
+    w = hd.leader_behind_weight
+    r = math.radians
+    assert w(0.0, 0.0) == 0.0 and w(r(90.0), 0.0) == 0.0 and w(r(-90.0), 0.0) == 0.0
+    assert w(r(105.0), 0.0) == pytest.approx(0.5) and w(r(-105.0), 0.0) == pytest.approx(0.5)
+    assert w(r(120.0), 0.0) == pytest.approx(1.0) and w(math.pi, 0.0) == 1.0
+    # An oblique follower's place lies 135 deg from the course: its sector starts at 165 deg.
+    assert w(r(-135.0), r(135.0)) == 0.0
+    assert w(r(170.0), r(135.0)) == pytest.approx(5.0 / 30.0)

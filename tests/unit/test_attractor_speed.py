@@ -136,3 +136,18 @@ def test_clip_speed() -> None:
         and sp.clip_speed(9.0, 0.0, 8.0) == 8.0
         and sp.clip_speed(3.0, 0.0, 8.0) == 3.0
     )
+
+
+def test_alignment_factor_turns_first_then_goes() -> None:
+    """1 within ALIGNED_RAD of the course the speed law assumes, cos(e)/cos(ALIGNED_RAD) beyond,
+    0 from 90 deg; symmetric and continuous."""
+    a = sp.ALIGNED_RAD
+    assert sp.alignment_factor(0.0) == 1.0 and sp.alignment_factor(-a) == pytest.approx(1.0)
+    assert sp.alignment_factor(math.radians(60.0)) == pytest.approx(0.5 / math.cos(a))
+    assert sp.alignment_factor(math.radians(-60.0)) == sp.alignment_factor(math.radians(60.0))
+    for deg in (90.0, 135.0, 180.0, -120.0):
+        assert sp.alignment_factor(math.radians(deg)) == pytest.approx(0.0, abs=1e-12)
+    xs = [math.radians(d) for d in range(0, 181)]
+    ys = [sp.alignment_factor(x) for x in xs]
+    assert all(b <= a_ + 1e-12 for a_, b in zip(ys, ys[1:]))   # falls monotonically
+    assert max(abs(b - a_) for a_, b in zip(ys, ys[1:])) < 0.03   # no jump

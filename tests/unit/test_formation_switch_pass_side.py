@@ -383,11 +383,11 @@ def _fly_column_to_v(
 
 def test_the_papers_repellers_reproduce_the_wrong_side_of_seed3() -> None:
     """Without the pass-side shift the kinematic swarm does what the SITL did: A3 passes A2 on the
-    right and stays across the lead's track from its place, A2 pushed toward the lead."""
+    right and stays across the lead's track from its place, passing A2 close. (A2 itself is no
+    longer pushed off its place: waiting for a leader behind keeps it on the formation course.)"""
     out = _fly_column_to_v(6.8, ControllerParams(pass_side_gain=0.0))
     assert out["e3_rel"] > 20.0  # right of the lead: the mirror of its place
     assert out["err3_m"] > 40.0
-    assert out["err2_m"] > 5.0
     assert out["d_min_m"] < 20.0
 
 

@@ -127,3 +127,28 @@ def test_a_wind_the_formation_cannot_fly_is_refused_naming_the_key(tmp_path: Pat
 
 def test_a_calm_scenario_has_nothing_to_warn_about(tmp_path: Path) -> None:
     assert load_scenario(REPO / "configs" / "scenarios" / "paper_fig7.yaml").warnings == ()
+
+
+def test_a_heading_held_at_the_leash_flies_the_asked_velocity_along_it() -> None:
+    """Tailwind 1.5 m/s from the south, course asked due south (into the wind) at 1 m/s: the
+    triangle asks heading 180 deg (2.5 m/s through the air, 1 m/s forward over ground), the hull
+    faces north. Leashed to 60 deg off its heading, the forward speed is the asked ground
+    velocity's component along the held heading (here pointing away: zero), not the triangle's
+    forward speed flown sideways."""
+    ref = FormationReferences(math.pi, 1.0, 40.0, 0.0, 0.0, 0.0)
+    wind = (1.5, 0.0)
+    free = gf.air_references(ref, wind, 0.5, 4.0, 4.0, math.radians(6.0))
+    assert abs(free.psi_d_rad) == pytest.approx(math.pi) and free.u_d_mps == pytest.approx(1.0)
+    held = gf.air_references(ref, wind, 0.5, 4.0, 4.0, math.radians(6.0), 0.0, math.radians(60.0))
+    assert abs(held.psi_d_rad) == pytest.approx(math.radians(60.0))
+    assert held.u_d_mps == 0.0
+    # Asked across the wind, held 60 deg from it: the component of the ground velocity asked.
+    ref = FormationReferences(math.radians(90.0), 2.0, 40.0, 0.0, 0.0, 0.0)
+    held = gf.air_references(ref, (0.0, 0.0), 0.5, 4.0, 4.0, math.radians(6.0), math.radians(-30.0),
+                             math.radians(60.0))
+    assert held.psi_d_rad == pytest.approx(math.radians(30.0))
+    assert held.u_d_mps == pytest.approx(2.0 * math.cos(math.radians(60.0)))
+    # Within the leash nothing changes.
+    near = gf.air_references(ref, (0.0, 0.0), 0.5, 4.0, 4.0, math.radians(6.0), math.radians(80.0),
+                             math.radians(60.0))
+    assert near.psi_d_rad == pytest.approx(math.radians(90.0)) and near.u_d_mps == pytest.approx(2.0)
