@@ -83,7 +83,8 @@ class ControllerParams:
     sigma_v_mps: Gaussian window of the speed terms; None = plain linear relaxation (note 2.3).
     alpha_sharpness: c of alpha = atan(c U / U_scale)/pi.
     t2c_obs_s, t2c_tar_s: times to contact for V_obs = d/T2c and V_tar = (d - d_stop)/T2c.
-    t2c_form_s: T2c of the follower speed law (eq. 18).
+    t2c_form_s: T2c of the follower speed law (eq. 18): 12 s, for the range loop to reject the
+        lead's sideways weave in turbulence (20 s left paper_fig8 at 5.2 %; 12 s: 4.75 %).
     k_v: line-formation acceleration gain K_v (eq. 25); needs K_v <= v_max/v_cruise - 1.
     v_min_mps, v_max_mps: airship speed limits; v_cruise_mps: the lead's top speed, below v_max so
         followers can catch up.
@@ -173,7 +174,7 @@ class ControllerParams:
     alpha_sharpness: float = 100.0
     t2c_obs_s: float = 10.0
     t2c_tar_s: float = 40.0
-    t2c_form_s: float = 20.0
+    t2c_form_s: float = 12.0
     k_v: float = 0.6
     v_min_mps: float = 0.0
     v_max_mps: float = 4.0

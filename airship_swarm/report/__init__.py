@@ -78,6 +78,7 @@ _TURN_RULE = {
     "min_course_speed_mps": course.MIN_COURSE_SPEED_MPS,
     "min_turn_deg": turns.MIN_TURN_DEG,
     "course_tolerance_deg": turns.TURN_COURSE_TOLERANCE_DEG,
+    "start_lead_s": turns.TURN_LEAD_S,
     "lead_dwell_s": turns.TURN_DWELL_S,
     "follower_dwell_s": turns.SETTLE_DWELL_S,
     "orbit_margin_deg": waypoints.ORBIT_MARGIN_DEG,
@@ -220,7 +221,8 @@ def report_to_dict(report: Report, scenario: Scenario) -> dict[str, Any]:
             "leg_settle_time_s": s.leg_settle_time_s,
             "waypoints_passed": s.waypoints_passed,
         },
-        "turn_rule": _TURN_RULE,
+        "turn_rule": {**_TURN_RULE, "start_tolerance_deg": min(
+            turns.TURN_COURSE_TOLERANCE_DEG, s.bearing_error_max_deg)},
         "mission": dataclasses.asdict(report.mission),
         "segments": segments,
         "separation": {
