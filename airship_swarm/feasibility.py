@@ -105,7 +105,8 @@ def check(scenario) -> list[Finding]:
                 f"m/s over ground, not {speeds[k - 1]:g}: the wind ({where}) leaves it "
                 f"{v_a_lead:.2f} m/s of airspeed (u_max {u_max:g} less the followers' reserve "
                 f"{params.v_reserve_mps:g})")))
-    limits = TurnLimits(min(u_max, params.v_max_mps), 0.3, params.r_max_radps, wind_mps=w,
+    limits = TurnLimits(min(u_max, params.v_max_mps), params.v_reserve_mps, params.r_max_radps,
+                        wind_mps=w,
                         wind_ne_mps=(w_n, w_e))
     duration = 0.0
     for k in range(1, len(points)):

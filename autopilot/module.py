@@ -494,6 +494,7 @@ class FormationModule:
             self._nav_mission = m
             self._nav = LeadNavigator(self._route_points(), self.controller.row.d_stop_m,
                                       limits=TurnLimits(v_a_max_mps=self.cfg.params.v_max_mps,
+                                                        v_reserve_mps=self.cfg.params.v_reserve_mps,
                                                         r_max_radps=self.cfg.params.r_max_radps))
         if not self._nav.points:
             return None

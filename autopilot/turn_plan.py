@@ -44,12 +44,14 @@ SPEED_SHARE = 0.8
 @dataclass(frozen=True)
 class TurnLimits:
     """What the airships can fly (SI): v_a_max_mps the airspeed ceiling, v_reserve_mps the
-    airspeed kept for corrections in the turn, r_max_radps the yaw-rate limit, rate_share the
+    airspeed kept for corrections in the turn (ControllerParams.v_reserve_mps: with 0.3 m/s the
+    outer follower of a line abreast flew the turn at its ceiling, 10 % behind its place, on
+    line_zigzag), r_max_radps the yaw-rate limit, rate_share the
     share of it a planned turn may use, inner_ratio the least R over the largest inside offset,
     wind_mps the wind's speed."""
 
     v_a_max_mps: float = 4.0
-    v_reserve_mps: float = 0.3
+    v_reserve_mps: float = 0.6
     r_max_radps: float = math.radians(6.0)
     rate_share: float = 0.5
     inner_ratio: float = 1.25

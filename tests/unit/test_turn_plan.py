@@ -36,19 +36,19 @@ def test_places_are_composed_down_the_leader_chains() -> None:
 
 
 def test_a_line_turns_on_the_radius_that_keeps_its_outer_follower_under_its_limit() -> None:
-    """nav. 15 in calm air: the outer follower 30 m out at (v_a_max - 0.3) = 3.7 m/s while the
-    lead flies 2.5 m/s: R = 30 * 2.5 / (3.7 - 2.5) = 62.5 m, at full speed."""
+    """nav. 15 in calm air: the outer follower 30 m out at (v_a_max - 0.6) = 3.4 m/s while the
+    lead flies 2.5 m/s: R = 30 * 2.5 / (3.4 - 2.5) = 83.3 m, at full speed."""
     for theta in (math.radians(90.0), math.radians(-120.0)):
         plan = plan_turn(theta, formation_offsets([LINE]), 2.5, TurnLimits())
-        assert plan.radius_m == pytest.approx(62.5, rel=0.03)
+        assert plan.radius_m == pytest.approx(83.3, rel=0.03)
         assert plan.speed_mps == pytest.approx(2.5) and plan.feasible
-        assert plan.v_place_mps <= 3.7 + 1e-6
+        assert plan.v_place_mps <= 3.4 + 1e-6
 
 
 def test_short_legs_slow_the_turn_rather_than_overspeed_the_followers() -> None:
     plan = plan_turn(math.radians(90.0), formation_offsets([LINE]), 2.5, TurnLimits(), radius_cap_m=40.0)
     assert plan.radius_m == pytest.approx(40.0)
-    assert plan.speed_mps < 2.5 and plan.v_place_mps <= 3.7 + 1e-6
+    assert plan.speed_mps < 2.5 and plan.v_place_mps <= 3.4 + 1e-6
     assert plan.limit == "legs"
 
 
@@ -66,7 +66,7 @@ def test_against_the_wind_the_turn_is_checked_in_the_directions_the_places_fly()
         vx, vy = -lam / r * d_y * v, lam / r * d_x * v
         for k in range(13):
             chi = math.atan2(vy, vx) + lam * math.radians(90.0) * k / 12
-            _lo, hi = ground_speed_band(chi, *w, 0.0, 3.7)
+            _lo, hi = ground_speed_band(chi, *w, 0.0, 3.4)
             assert math.hypot(vx, vy) <= hi + 1e-6
     # the same turn away from that wind is flown faster
     away = plan_turn(math.radians(90.0), off, 2.5, TurnLimits(wind_mps=1.4, wind_ne_mps=(0.0, 1.4)),
@@ -91,10 +91,10 @@ def test_the_lead_flies_its_first_leg_from_where_it_set_out_and_slows_for_the_tu
     leg_course = math.atan2(10.0, 500.0)             # from where it set out, (0, -10)
     assert nav.track_course_rad == pytest.approx(leg_course)
     plan = nav.plan(1)
-    assert plan is not None and plan.radius_m == pytest.approx(62.5, rel=0.03)
+    assert plan is not None and plan.radius_m == pytest.approx(83.3, rel=0.03)
     off = nav.command(1, (100.0, -20.0, -40.0), 2.5, _cruise, LINE, [LINE], None)
     assert off.course_rad > leg_course               # 18 m left of the leg: back to it
-    near = nav.command(1, (500.0 - 62.5 - 5.0, -10.0, -40.0), 2.5, _cruise, LINE, [LINE], None)
+    near = nav.command(1, (500.0 - 83.3 - 5.0, -10.0, -40.0), 2.5, _cruise, LINE, [LINE], None)
     assert near.speed_mps <= 2.5
     on_arc = nav.command(1, (480.0, 10.0, -40.0), 2.5, _cruise, LINE, [LINE], None)
     assert on_arc.course_rate_radps > 0.0          # the arc's rate, fed forward
