@@ -27,6 +27,7 @@ from collections.abc import Sequence
 from typing import Optional
 
 from airship_common.navigation import wind_triangle, wrap_pi
+from autopilot.dynamics.speed import alignment_factor
 from autopilot.states import FormationReferences, LeaderState, Obstacle, OwnState
 
 SLOW_MPS = 0.5
@@ -91,9 +92,10 @@ def air_references(ref: FormationReferences, w_ne_mps: Optional[tuple[float, flo
 
     With the measured heading_rad, a heading more than leash_rad from it is held at leash_rad
     (the hull turns at its own rate) and the forward speed is then the asked ground velocity's
-    component along that held heading (0 if it points away): the body-x speed of the
-    triangle's heading, flown along a heading up to 180 deg off it, drove the hull sideways
-    through the air at 2 m/s while it turned."""
+    component along that held heading (0 if it points away), weighed by
+    speed.alignment_factor of the measured heading against the triangle's (0 from 90 deg):
+    the body-x speed of the triangle's heading, flown along a heading up to 180 deg off it,
+    drove the hull sideways through the air at 2 m/s while it turned."""
     w_n, w_e = (0.0, 0.0) if w_ne_mps is None else w_ne_mps
     now = wind_triangle(ref.psi_d_rad, ref.u_d_mps, w_n, w_e, v_a_min_mps, v_a_max_mps)
     ahead = wind_triangle(ref.psi_d_rad + FF_STEP_S * ref.r_ff_radps,
@@ -108,6 +110,10 @@ def air_references(ref: FormationReferences, w_ne_mps: Optional[tuple[float, flo
             g_n = now.v_a_mps * math.cos(now.psi_rad) + w_n
             g_e = now.v_a_mps * math.sin(now.psi_rad) + w_e
             u = min(max(g_n * math.cos(psi) + g_e * math.sin(psi), 0.0), u_max_mps)
+            # Turn first, then go, for the hull: driven at speed while it swings round, its
+            # turn circle grew to 30 m at 3.5 m/s (a follower setting out downwind of a
+            # tailwind hold looped 45 m past its place).
+            u *= alignment_factor(off)
             u_ahead = u
     return FormationReferences(
         psi_d_rad=psi,

@@ -68,6 +68,9 @@ GLOBAL_FRAMES = {mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT, mav.MAV_FRAME_G
                  mav.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
 
 
+SETTING_OUT_RAD = math.radians(90.0)
+"""After its mission starts the lead's followers hold their places until its heading is within
+this of its track's course."""
 REST_SPEED_MPS = 0.3   # below this ground speed a holding follower takes its position as the hold point
 MATE_RADIUS_M = 15.0       # a sensed obstacle this near a place of the lead's formation is a mate
 LEADER_STOPPED_MPS = 0.3   # a leader slower than this over ground has stopped: hold the place ...
@@ -152,6 +155,7 @@ class FormationModule:
         self._nav: Optional[LeadNavigator] = None
         self._leader_halted = False
         self._lead_holding_course: Optional[float] = None
+        self._lead_setting_out = False   # turning onto its course after the start: mates hold
         self._place_hold: Optional[tuple[float, float, float]] = None
         self._nav_mission = None
         self._texts: list[tuple[int, str]] = []
@@ -258,7 +262,7 @@ class FormationModule:
                 course, rate, hold = self._lead_holding_course, 0.0, True
             elif self._nav is not None and self._nav.track_course_rad is not None:
                 course, rate = self._nav.track_course_rad, self._nav.track_rate_radps
-                hold = self._nav.holding
+                hold = self._nav.holding or self._lead_setting_out
         else:
             peer = self._peers.get(self.status.leader_id) if self.status.leader_id is not None else None
             if peer is not None and peer.formation_t is not None and self._formation_fresh(peer, t_s):
@@ -451,7 +455,15 @@ class FormationModule:
             # formation holds too, laid out toward the first waypoint.
             self.controller.reset()
             self._lead_holding_course = self._course_to_next_waypoint(own)
+            self._lead_setting_out = True
             return
+        if self._lead_setting_out and self._nav is not None and self._nav.track_course_rad is not None:
+            # Its followers keep their places until the lead has turned onto its course: out of
+            # a hold into the wind, a tailwind mission starts with a 180 deg turn that drifts
+            # the lead 10-25 m, and followers released at once turned about next to it (one
+            # looped 50 m out, paper_fig7 with 1.5 m/s from 180).
+            off = abs(math.remainder(own.psi_rad - self._nav.track_course_rad, 2.0 * math.pi))
+            self._lead_setting_out = off > SETTING_OUT_RAD
         self._lead_holding_course = None
         if self.cfg.params.steer == "heading":
             target = self._current_target()   # the paper's lead: the bearing to the waypoint

@@ -14,6 +14,7 @@ from airship_common.navigation import wind_triangle
 from airship_swarm.scenario import ScenarioError, load_scenario
 from autopilot.controller import FormationController, FormationReferences, Obstacle, OwnState, Target
 from autopilot.dynamics import heading as hd
+from autopilot.dynamics import speed as sp
 from autopilot.estimation import CourseTracker, WindEstimator
 from autopilot.formation import FormationRow
 from autopilot import ground_frame as gf
@@ -142,12 +143,18 @@ def test_a_heading_held_at_the_leash_flies_the_asked_velocity_along_it() -> None
     held = gf.air_references(ref, wind, 0.5, 4.0, 4.0, math.radians(6.0), 0.0, math.radians(60.0))
     assert abs(held.psi_d_rad) == pytest.approx(math.radians(60.0))
     assert held.u_d_mps == 0.0
-    # Asked across the wind, held 60 deg from it: the component of the ground velocity asked.
+    # Asked 70 deg from the hull, held 60 deg from it: the component of the ground velocity
+    # asked along the held heading, weighed by how far the hull still has to turn.
     ref = FormationReferences(math.radians(90.0), 2.0, 40.0, 0.0, 0.0, 0.0)
+    held = gf.air_references(ref, (0.0, 0.0), 0.5, 4.0, 4.0, math.radians(6.0), math.radians(20.0),
+                             math.radians(60.0))
+    assert held.psi_d_rad == pytest.approx(math.radians(80.0))
+    assert held.u_d_mps == pytest.approx(2.0 * math.cos(math.radians(10.0))
+                                         * sp.alignment_factor(math.radians(70.0)))
+    # 120 deg still to turn: it turns without going.
     held = gf.air_references(ref, (0.0, 0.0), 0.5, 4.0, 4.0, math.radians(6.0), math.radians(-30.0),
                              math.radians(60.0))
-    assert held.psi_d_rad == pytest.approx(math.radians(30.0))
-    assert held.u_d_mps == pytest.approx(2.0 * math.cos(math.radians(60.0)))
+    assert held.psi_d_rad == pytest.approx(math.radians(30.0)) and held.u_d_mps == 0.0
     # Within the leash nothing changes.
     near = gf.air_references(ref, (0.0, 0.0), 0.5, 4.0, 4.0, math.radians(6.0), math.radians(80.0),
                              math.radians(60.0))
