@@ -170,7 +170,7 @@ def test_a_scenario_with_fixed_router_endpoints_is_refused_naming_the_key(tmp_pa
 
 
 def test_the_shipped_sweeps_fly_85_runs_of_their_paper_scenario() -> None:
-    files = sorted((REPO / "configs" / "sweeps").glob("*.yaml"))
+    files = sorted((REPO / "configs" / "sweeps").glob("paper_*.yaml"))
     assert [f.stem for f in files] == ["paper_fig6", "paper_fig7", "paper_fig8"]
     for f in files:
         spec = load_sweep(f)
@@ -195,3 +195,13 @@ def test_bad_arguments_exit_2_before_anything_flies(tmp_path, capsys, argv, says
     assert main(["sweep", *argv, "--out", str(tmp_path / "out")]) == 2
     assert says in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("name, runs", [("v5_square", 51), ("line_zigzag", 27)])
+def test_the_shipped_turning_sweeps_fly_their_scenarios_in_wind_from_everywhere(name, runs) -> None:
+    spec = load_sweep(REPO / "configs" / "sweeps" / f"{name}.yaml")
+    sc = load_scenario(spec.scenario)
+    assert sc.name == name and spec.seeds == [1, 2, 3]
+    planned = expand_runs(spec, sc)
+    assert len(planned) == runs and sum(r.calm for r in planned) == 3
+    assert {r.from_deg for r in planned if not r.calm} == {45.0 * k for k in range(8)}
