@@ -23,7 +23,7 @@ import pytest
 from airship_swarm.run import START_AT_S
 
 PAIR = Path(__file__).parent / "data" / "pair_column.yaml"
-FLY_TO_S = 35.0          # sim s: 30 s of flight, the follower closing up on its leader
+FLY_TO_S = 45.0          # sim s: 40 s of flight (the lead gains speed at 0.05 m/s^2), the follower closing up
 
 pytestmark = pytest.mark.slow
 

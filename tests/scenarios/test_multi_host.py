@@ -65,11 +65,11 @@ def test_the_follower_on_another_host_holds_its_column_and_the_flight_is_the_one
     f.assert_formation_holds(2, window_s=(60.0, 120.0), distance_pct=5.0, bearing_deg=5.0, logs=split)
 
     one = flight(PAIR, port_offset=PORT_OFFSET + 2000, hold_at_s=0.0)
-    whole = one.fly_mission(35.0)
+    whole = one.fly_mission(45.0)   # 40 s of flight: the lead gains speed at 0.05 m/s^2
     for i in (1, 2):
         (ta, pa), (tb, pb) = ((lg.track.t_s, lg.track.p_ned_m) for lg in (split[i], whole[i]))
-        common, ia, ib = np.intersect1d(ta[ta <= 35.0], tb, return_indices=True)
-        assert len(common) >= 0.95 * len(tb) and common[-1] >= 34.0, (i, len(common), len(tb))
+        common, ia, ib = np.intersect1d(ta[ta <= 45.0], tb, return_indices=True)
+        assert len(common) >= 0.95 * len(tb) and common[-1] >= 44.0, (i, len(common), len(tb))
         assert np.linalg.norm(pb[-1, :2] - pb[0, :2]) > 30.0, f"airship {i} hardly moved"
         diff = np.linalg.norm(pa[ia] - pb[ib], axis=1)
         assert diff.max() == 0.0, (f"airship {i}: the split flight parts from the one-host flight by "

@@ -54,3 +54,8 @@ success:
   max_sim_duration_s: 900.0
   ignore_errors_final_approach_m: 110.0
 simulation: {physics_dt_s: 0.02, formation_rate_hz: 10.0, default_speedup: 1.0}
+# The paper's dynamics on the heading: this card is the regression test of that law. Course
+# steering does not hold this wind (2.1 m/s from 060 at 40 m, 61 % of the airspeed ceiling):
+# 9.6-18.8 deg of bearing over ground in column and obliques (docs/attractor_dynamics.md 4.3).
+controller:
+  params: {steer: heading}
