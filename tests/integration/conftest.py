@@ -122,10 +122,12 @@ class Sitl:
 
 
 def start_sitl(sysid: int = 1, *extra: str, speedup: float = 20.0, ports: Optional[list[int]] = None,
-               gcs_port: Optional[int] = None, model: Path = AS800, timeout_s: float = 30.0,
+               gcs_port: Optional[int] = None, model: Path = AS800, timeout_s: float = 90.0,
                scheme: bool = False, wait: bool = True) -> Sitl:
-    """Start airship-sitl and wait for its "ready" line. scheme=True: no port overrides, the
-    production scheme (with whatever --port-offset is in `extra`) decides."""
+    """Start airship-sitl and wait for its "ready" line (at most timeout_s: the first start of a
+    fresh checkout compiles the physics, which took over 30 s on a loaded 2-core machine).
+    scheme=True: no port overrides, the production scheme (with whatever --port-offset is in
+    `extra`) decides."""
     p = ports or ([0] * _BLOCK if scheme else alloc_ports())
     gcs = gcs_port if gcs_port is not None else p[0]
     args = [str(SITL_EXE), "--id", str(sysid), "--model", str(model),
