@@ -2,8 +2,7 @@
 process (QGroundControl itself cannot run on this machine: no display, no package).
 
 The requests and their order are those of QGC's InitialConnectStateMachine
-(mavlink/qgroundcontrol src/Vehicle/InitialConnectStateMachine.cc; ../shared/notes/
-mavlink_anchors.md section 5) for a vehicle that is not ArduPilot: AUTOPILOT_VERSION,
+(mavlink/qgroundcontrol src/Vehicle/InitialConnectStateMachine.cc) for a vehicle that is not ArduPilot: AUTOPILOT_VERSION,
 PROTOCOL_VERSION, component information, standard modes, the parameter list, the mission. QGC
 listens on the GCS port as system 255 / component 190 and waits for each answer with retries, so
 every request must get its answer (or a refusal) at once: a request left unanswered costs the
