@@ -221,8 +221,8 @@ def report_to_dict(report: Report, scenario: Scenario) -> dict[str, Any]:
             "leg_settle_time_s": s.leg_settle_time_s,
             "waypoints_passed": s.waypoints_passed,
         },
-        "turn_rule": {**_TURN_RULE, "start_tolerance_deg": min(
-            turns.TURN_COURSE_TOLERANCE_DEG, s.bearing_error_max_deg)},
+        "turn_rule": {**_TURN_RULE,
+                      "start_tolerance_deg": turns.start_tolerance_deg(s.bearing_error_max_deg)},
         "mission": dataclasses.asdict(report.mission),
         "segments": segments,
         "separation": {

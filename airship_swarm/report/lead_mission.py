@@ -10,7 +10,7 @@ import numpy as np
 from airship_common.tlog import FlightLog, TrackSeries
 from airship_swarm.report.course import GroundCourse, ground_course
 from airship_swarm.report.legs import Leg, WaypointTime, mission_legs, waypoint_times
-from airship_swarm.report.turns import TURN_COURSE_TOLERANCE_DEG, TurnWindow, turn_windows
+from airship_swarm.report.turns import TurnWindow, start_tolerance_deg, turn_windows
 from airship_swarm.scenario import Scenario
 
 
@@ -35,21 +35,13 @@ def lead_mission(scenario: Scenario, lead: FlightLog, reached: dict[int, float],
                  t_from_s: float, t_to_s: float) -> LeadMission:
     """The lead's flown mission. reached: FC seq -> first MISSION_ITEM_REACHED (sim s);
     t_from_s, t_to_s: the mission's start and end (else the lead's last sample)."""
-    legs = mission_legs(scenario, position_at(lead.track, t_from_s))
+    start = lead.track.p_ned_at(np.array([t_from_s]))[0]
+    legs = mission_legs(scenario, (float(start[0]), float(start[1])) if np.isfinite(start[0]) else None)
     times = waypoint_times(legs, lead, reached, seq_offset, t_from_s, t_to_s)
     course = ground_course(lead.track)
     windows = turn_windows(legs, times, course, lead.track, t_from_s, t_to_s,
-                           min(TURN_COURSE_TOLERANCE_DEG, scenario.success.bearing_error_max_deg))
+                           start_tolerance_deg(scenario.success.bearing_error_max_deg))
     return LeadMission(legs, times, course, windows)
-
-
-def position_at(track: TrackSeries, t_s: float) -> tuple[float, float] | None:
-    """The track's horizontal position (m, north/east) at its first sample at or after t_s;
-    None when it has none."""
-    i = int(np.searchsorted(track.t_s, t_s))
-    if not np.isfinite(t_s) or i >= len(track):
-        return None
-    return (float(track.p_ned_m[i, 0]), float(track.p_ned_m[i, 1]))
 
 
 def final_approach_s(scenario: Scenario, track: TrackSeries, lm: LeadMission,

@@ -52,6 +52,12 @@ turn window's start may move to where it is within the bearing bound: a turn at 
 rate (3 deg/s) needs 5 s for 15 deg and the lead's course lags its path's a few s more, so a
 weave of the course on the leg cannot move the start further."""
 
+def start_tolerance_deg(bearing_error_max_deg: float) -> float:
+    """The turn-start tolerance (deg) of a scenario whose bearing bound is bearing_error_max_deg:
+    that bound, at most TURN_COURSE_TOLERANCE_DEG."""
+    return min(TURN_COURSE_TOLERANCE_DEG, bearing_error_max_deg)
+
+
 TURN_DWELL_S = 10.0
 """How long (s) the lead must stay on the outgoing leg for a window to end."""
 
